@@ -175,7 +175,7 @@ from scenes.textures import LeafGeometry, LeafTextureSet, leaf_geometry
 __all__ = ["volume_leaf_mesh", "volume_leaf_heights", "volume_leaf_shapes", "volume_leaf_medium",
            "render_volume_leaf", "render_volume_leaf_scene_dict", "volume_integrator", "height_from_normals",
            "leaf_size_mm",
-           "DEFAULT_GRID", "DEFAULT_SIZE_MM", "DEFAULT_TILE_MM", "MIN_THICKNESS_MM", "CAMERAS"]
+           "DEFAULT_GRID", "DEFAULT_SIZE_MM", "DEFAULT_TILE_MM", "MIN_THICKNESS_MM", "CAMERAS", "ESTIMATORS"]
 
 DEFAULT_GRID = 256
 #: (width, length) used when a texture set does not know its size (a loaded set): the default leaf
@@ -184,6 +184,8 @@ DEFAULT_SIZE_MM = (1000.0 * LeafQuad().width, 1000.0 * LeafQuad().length)
 #: the thinnest the volume gets at a grid corner (mm): far above the ray-offset epsilon (<= 6 um)
 MIN_THICKNESS_MM = 0.02
 CAMERAS = ("orthographic-front", "orthographic-back")
+#: path-tracing estimators of :func:`render_volume_leaf`
+ESTIMATORS = ("volpath", "boundary-nee")
 #: tile size of :func:`render_volume_leaf` (mm): every tile is rendered moved to the origin, so the
 #: ray-offset epsilon stays <= (1 + 8 mm) 8.94e-5 = 0.8 um (module docstring, "Ray-offset bias")
 DEFAULT_TILE_MM = 16.0
@@ -668,7 +670,7 @@ def render_volume_leaf(textures: LeafTextureSet, material, *, sun_direction, wid
                        back_roughness: float | None = None, background: float | None = None,
                        sun_irradiance: float = 1.0, tile_mm: float | None = DEFAULT_TILE_MM,
                        texture_layout: bool = True, seed: int = 0, batches: int = 16, max_depth: int = -1,
-                       mesh: Mesh | None = None) -> tuple[np.ndarray, np.ndarray]:
+                       mesh: Mesh | None = None, estimator: str = "volpath") -> tuple[np.ndarray, np.ndarray]:
     """Path-traced radiance of the volume leaf per unit sun irradiance (1/sr), ``(mean, variance)``,
     both ``height x width x 3`` float64 (module docstring, "Rendering"); ``variance`` is the variance
     of each pixel's mean, from ``batches`` independent renders of ``spp // batches`` samples (``spp`` is
@@ -678,7 +680,11 @@ def render_volume_leaf(textures: LeafTextureSet, material, *, sun_direction, wid
     radiance (default none: black, no sky); ``sun_irradiance`` (default 1; 0 drops the sun, e.g. for a
     furnace test) scales the result linearly. ``tile_mm``: render in tiles of about this size with the
     tile moved to the origin (module docstring, "Ray-offset bias"); None renders the whole square at
-    once. Activates a Mitsuba variant when none is active."""
+    once. ``estimator``: ``"volpath"`` (Mitsuba's ``volpath``/``volpathmis``, tiled as above) or
+    ``"boundary-nee"`` (:mod:`reference.leaf_paths`: the same light transport with next-event
+    estimation through the lit face, ~200 x less variance per sample, rendered untiled with its own
+    small ray offsets; ``tile_mm`` is ignored, and the variance comes from the per-sample second
+    moment, so ``batches`` is ignored too: ``spp - 1`` degrees of freedom). Activates a Mitsuba variant when none is active."""
     from reference.variant import activate, active_variant
 
     if active_variant() is None:
@@ -697,6 +703,26 @@ def render_volume_leaf(textures: LeafTextureSet, material, *, sun_direction, wid
     per = spp // batches
     front = camera == "orthographic-front"
     w_mm, l_mm = leaf_size_mm(textures)
+    if estimator not in ESTIMATORS:
+        raise CanopyError(f"volume leaf estimator '{estimator}' is unknown; use one of {', '.join(ESTIMATORS)}")
+    if estimator == "boundary-nee":
+        from reference.leaf_paths import render_boundary_nee
+
+        mat, s, fr, br = _check_render_args(material, sun_direction, width, height, spp, camera, front_roughness,
+                                            back_roughness, sun_irradiance)
+        sa, ss = _sigma(mat, mode, model)
+        st = sa + ss
+        scene = mi.load_dict(d)
+        dist = float(np.abs(mesh.positions[:, 2]).max()) + _CAMERA_DISTANCE_MM
+        mean, var = render_boundary_nee(
+            scene, sun_direction=s, sun_irradiance=sun_irradiance, sigma_t=st,
+            albedo=np.where(st > 0, ss / np.where(st > 0, st, 1.0), 0.0), g=float(mat.g), ior=float(mat.ior),
+            roughness=fr if s[2] > 0 else br, front=front, rect_mm=(-0.5 * w_mm, 0.5 * w_mm, -0.5 * l_mm, 0.5 * l_mm),
+            pixels=(width, height), distance_mm=dist, spp=spp, seed=seed, background=background,
+            max_depth=max_depth)
+        if not texture_layout and not front:
+            mean, var = mean[:, ::-1], var[:, ::-1]
+        return np.ascontiguousarray(mean), np.ascontiguousarray(var)
     px_w, px_h = w_mm / width, l_mm / height
     tw = width if tile_mm is None else max(1, min(width, int(round(float(tile_mm) / px_w))))
     th = height if tile_mm is None else max(1, min(height, int(round(float(tile_mm) / px_h))))

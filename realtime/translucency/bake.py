@@ -37,6 +37,9 @@ Transport (what is computed, per sun direction l_k and texel)
    :func:`.hl2.projection_matrix` over ``directions`` Fibonacci-hemisphere directions (default 128,
    like the thesis).
 
+:func:`transmitted_radiance` runs steps 1-3 for given sun directions and returns the ``L_k`` themselves
+(the per-direction multipole, no projection): the leaf experiment's term (a) (:mod:`comparison.leaf_study`).
+
 Efficiency (why it is fast)
 ---------------------------
 Steps 2 and 4 are linear in ``phi``, so the projection is applied *first*: three "projected entry"
@@ -81,7 +84,7 @@ from . import hl2 as _hl2
 from . import horizon as _hz
 from . import multipole as _mp
 
-__all__ = ["bake_hl2", "save_hl2_map", "load_hl2_map", "translucency_tint", "default_cutoff_mm", "texel_size_mm",
+__all__ = ["bake_hl2", "transmitted_radiance", "save_hl2_map", "load_hl2_map", "translucency_tint", "default_cutoff_mm", "texel_size_mm",
            "flat_leaf_coefficient", "HL2_CHANNELS_510", "HL2_CHANNELS_RGB", "MAX_LEVELS"]
 
 HL2_CHANNELS_510 = ("b0", "b1", "b2")
@@ -97,7 +100,7 @@ def _material(material) -> LeafMaterial:
         return material
     if isinstance(material, str):
         return leaf_material(material)
-    raise CanopyError(f"bake_hl2: material must be a LeafMaterial or a species name, got {type(material).__name__}")
+    raise CanopyError(f"HL2 bake: material must be a LeafMaterial or a species name, got {type(material).__name__}")
 
 
 def texel_size_mm(textures: LeafTextureSet, size_mm=None) -> tuple[float, float]:
@@ -190,18 +193,54 @@ def bake_hl2(textures: LeafTextureSet, material, *, directions: int = 128, mode:
     ``scenes.textures.leaf_geometry(...).front_height``). ``size_mm``: physical
     (width, length) of the texture square (default: the set's, else 80 x 120 mm).
     """
-    m = _material(material)
-    if mode not in ("510nm", "rgb"):
-        raise CanopyError(f"bake_hl2: mode '{mode}' is unknown; use '510nm' or 'rgb'")
     if int(directions) < 16:
         raise CanopyError(f"bake_hl2: directions = {directions} is too few; use at least 16 (128 by default)")
+    dirs, dw = _hl2.fibonacci_hemisphere(int(directions))
+    P = _hl2.projection_matrix(dirs, dw)
+    out = _transport(textures, material, dirs, P, mode=mode, cutoff_mm=cutoff_mm, size_mm=size_mm, side=side,
+                     height=height, horizon_azimuths=horizon_azimuths, horizon_distance_mm=horizon_distance_mm,
+                     levels=levels, progress=progress, what="bake_hl2")
+    H, W, C, _ = out.shape
+    return out.reshape(H, W, C * 3)  # channel-major: [..., 3 * channel + i]
+
+
+def transmitted_radiance(textures: LeafTextureSet, material, directions, *, mode: str = "rgb",
+                         cutoff_mm: float | None = None, size_mm=None, side: str = "front", height="normal",
+                         horizon_azimuths: int = 16, horizon_distance_mm: float = 3.0,
+                         levels: int | None = None) -> np.ndarray:
+    """The bake's transport *without* the HL2 projection: for each sun direction (n, 3), tangent space
+    of the lit ``side`` (z > 0 along that side's normal), the radiance leaving the other face per unit
+    sun irradiance normal to the sun (1/sr, the cosine included): float32 (n, H, W, C), C = 1
+    (``"510nm"``) or 3 (``"rgb"``). This is steps 1-3 of the module docstring for exactly these
+    directions, i.e. the per-direction multipole that the HL2 coefficients approximate
+    (``E * max(l_z, 0) * sum_i w_i c_i``). Arguments as :func:`bake_hl2`."""
+    l = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    norm = np.linalg.norm(l, axis=1, keepdims=True)
+    if not np.all(np.isfinite(l)) or np.any(norm < 1e-12) or np.any(l[:, 2] <= 0):
+        raise CanopyError("transmitted_radiance: directions must be finite, non-zero and on the lit side (z > 0)")
+    l = l / norm
+    out = _transport(textures, material, l, np.eye(len(l)), mode=mode, cutoff_mm=cutoff_mm, size_mm=size_mm,
+                     side=side, height=height, horizon_azimuths=horizon_azimuths,
+                     horizon_distance_mm=horizon_distance_mm, levels=levels, progress=False,
+                     what="transmitted_radiance")
+    return np.ascontiguousarray(np.moveaxis(out, 3, 0))
+
+
+def _transport(textures: LeafTextureSet, material, dirs: np.ndarray, P: np.ndarray, *, mode: str,
+               cutoff_mm, size_mm, side: str, height, horizon_azimuths: int, horizon_distance_mm: float,
+               levels, progress: bool, what: str) -> np.ndarray:
+    """``sum_k P[j, k] L_k`` per texel for the sun directions ``dirs`` (n, 3): float32 (H, W, C, rows)."""
+    m = _material(material)
+    if mode not in ("510nm", "rgb"):
+        raise CanopyError(f"{what}: mode '{mode}' is unknown; use '510nm' or 'rgb'")
     if side not in ("front", "back"):
-        raise CanopyError(f"bake_hl2: side '{side}' is unknown; use 'front' or 'back'")
+        raise CanopyError(f"{what}: side '{side}' is unknown; use 'front' or 'back'")
     H, W = textures.resolution
     du, dv = texel_size_mm(textures, size_mm)
     mask = textures.alpha > 0.5
     out_c = 1 if mode == "510nm" else 3
-    out = np.zeros((H, W, 3 * out_c), dtype=np.float32)
+    rows = int(P.shape[0])
+    out = np.zeros((H, W, out_c, rows), dtype=np.float32)
     if not mask.any():
         return out
 
@@ -227,22 +266,21 @@ def bake_hl2(textures: LeafTextureSet, material, *, directions: int = 128, mode:
         elif height == "thickness":
             hfield = _hz.height_from_thickness(thick)
         else:
-            raise CanopyError(f"bake_hl2: height '{height}' is unknown; use 'normal', 'thickness' or an array (mm)")
+            raise CanopyError(f"{what}: height '{height}' is unknown; use 'normal', 'thickness' or an array (mm)")
     else:
         hfield = np.asarray(height, dtype=np.float64)
         if hfield.shape != (H, W):
-            raise CanopyError(f"bake_hl2: height array has shape {hfield.shape}, expected {(H, W)}")
+            raise CanopyError(f"{what}: height array has shape {hfield.shape}, expected {(H, W)}")
     horizon = _hz.horizon_map(hfield, (du, dv), azimuths=horizon_azimuths, max_distance_mm=horizon_distance_mm,
                               mask=mask)
     hz_leaf = horizon[:, mask]  # azimuths x M
     del horizon
 
-    dirs, dw = _hl2.fibonacci_hemisphere(int(directions))
-    P = _hl2.projection_matrix(dirs, dw).astype(np.float32)
+    P = np.asarray(P, dtype=np.float32)
     nx, ny = n[..., 0][mask].astype(np.float32), n[..., 1][mask].astype(np.float32)
     nz = np.maximum(n[..., 2][mask], 0.05).astype(np.float32)
     inv_nz = (np.float32(1.0) / nz).astype(np.float32)
-    src = np.zeros((3, nx.size), dtype=np.float32)
+    src = np.zeros((rows, nx.size), dtype=np.float32)
     n_az = hz_leaf.shape[0]
 
     bar = _progress(progress)
@@ -262,11 +300,12 @@ def bake_hl2(textures: LeafTextureSet, material, *, directions: int = 128, mode:
                 f = np.float32(pos - math.floor(pos))
                 hz = (np.float32(1.0) - f) * hz_leaf[a0] + f * hz_leaf[(a0 + 1) % n_az]
                 phi *= np.float32(l[2] / rxy) > hz
-            for i in range(3):
-                src[i] += P[i, k] * phi
+            for i in range(rows):
+                if P[i, k] != 0.0:
+                    src[i] += P[i, k] * phi
             if bar is not None:
                 bar.advance(task)
-        src_img = np.zeros((3, H, W), dtype=np.float32)
+        src_img = np.zeros((rows, H, W), dtype=np.float32)
         src_img[:, mask] = src
         del src, hz_leaf
 
@@ -305,7 +344,7 @@ def bake_hl2(textures: LeafTextureSet, material, *, directions: int = 128, mode:
             else:
                 blend = np.full(d_leaf.size, tc_lv[ch, 0])
             scale = np.where(blend > 0, d_interp / np.where(blend > 0, blend, 1.0), 0.0) / np.pi
-            acc = np.zeros((3, d_leaf.size), dtype=np.float64)
+            acc = np.zeros((rows, d_leaf.size), dtype=np.float64)
             for kk in range(levels):
                 wgt = np.where(k0 == kk, 1.0 - t, 0.0) + np.where(k0 + 1 == kk, t, 0.0)
                 sel = wgt > 0
@@ -319,8 +358,8 @@ def bake_hl2(textures: LeafTextureSet, material, *, directions: int = 128, mode:
                 del conv
                 if bar is not None:
                     bar.advance(task2)
-            for i in range(3):
-                out[..., 3 * ch + i][mask] = acc[i]
+            for i in range(rows):
+                out[..., ch, i][mask] = acc[i]
     finally:
         if bar is not None:
             bar.stop()
