@@ -44,7 +44,7 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
 
     asset = scene_assets(scene)[0]
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
-    ao = cached_ao(asset, textures, bark_albedo=scene.bark_albedo)
+    ao = cached_ao(asset, textures, bark_albedo=tuple(float(x) for x in scene.bark_reflectance()))
     rng = np.random.default_rng(seed)
     nb = probes // 2
     ib = rng.choice(asset.branches.vertex_count, nb, replace=False)

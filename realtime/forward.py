@@ -2,7 +2,10 @@
 
 Two passes per tree, each instanced over the tree's placements (thesis section 6.4.1):
 
-* branches, ``bark_lambert.frag.glsl``: Lambertian bark under the sun and the sky;
+* branches, ``bark.frag.glsl``: the thesis's bark (section 3.3.1): albedo texture, tangent-space normal
+  mapping and parallax mapping with offset limiting, Lambertian under the shadow-mapped sun and the
+  AO-scaled sky (:mod:`realtime.bark_shading` is its NumPy twin); the texture set is the scene's
+  (:meth:`scenes.scene.Scene.bark_texture_set`), repeating, mipmapped;
 * leaves, ``leaf_lambert.frag.glsl``: the foundation's leaf shader, alpha test then Lambert
   reflection plus Lambertian translucency (thesis section 3.3; the leaf-appearance issue replaces it
   with normal mapping, Cook-Torrance and the HL2 translucency map).
@@ -22,13 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
+from realtime.bark_shading import BARK_MODES
 from realtime.camera import view_projection
 from realtime.context import get_context
 from realtime.glsl import load_glsl
 from realtime.mipmaps import box_mip_chain, coverage_preserving_alpha
 from realtime.shadow import ShadowPass, ShadowSettings
 from scenes.assets import TreeAsset, scene_assets
+from scenes.bark import BarkTextureSet
 from scenes.errors import CanopyError
+from scenes.mesh import compute_tangents
 from scenes.scene import Scene
 from scenes.textures import LeafTextureSet, texture_set_for, uv_rows
 
@@ -68,6 +74,10 @@ class RenderOptions:
         :class:`scenes.leaf_material.LeafMaterial` or species name; None: the scene's texture species,
         else broadleaf) for roughness, ior and the HL2 bake; ``hl2_mode`` "510nm" or "rgb";
         ``translucency_model`` "hl2" or "lambertian" (the thesis's baseline, Fig. 3.10).
+    bark_shader: "parallax" (``bark.frag.glsl`` with albedo texture, normal mapping and parallax mapping
+        with offset limiting: thesis section 3.3.1, the default), "normal" (no parallax) or "lambert"
+        (the foundation's bark: the albedo map's mean, geometric normals, no texture lookups);
+        :mod:`realtime.bark_shading`.
     """
 
     supersample: int = 4
@@ -89,11 +99,16 @@ class RenderOptions:
     leaf_material: object | None = None
     hl2_mode: str = "510nm"
     translucency_model: str = "hl2"
+    bark_shader: str = "parallax"
 
 
-def _texture(ctx, image: np.ndarray, *, alpha_cutoff: float | None = None):
+#: texture units of the bark maps (leaf maps: 0, 1 and 8-15; shadow map: 2-4; animation: 5-7)
+BARK_UNITS = {"u_bark_albedo_map": 16, "u_bark_normal": 17, "u_bark_height": 18}
+
+
+def _texture(ctx, image: np.ndarray, *, alpha_cutoff: float | None = None, repeat: bool = False):
     """A trilinear-filtered float texture; with ``alpha_cutoff``, mipmaps keep the alpha-test coverage
-    (:mod:`realtime.mipmaps`)."""
+    (:mod:`realtime.mipmaps`); ``repeat`` tiles it (bark), else texture coordinates clamp (leaves)."""
     import moderngl
 
     data = uv_rows(np.asarray(image, dtype=np.float32))
@@ -108,7 +123,7 @@ def _texture(ctx, image: np.ndarray, *, alpha_cutoff: float | None = None):
     for k, level in enumerate(levels[1:], start=1):
         tex.write(np.ascontiguousarray(level).tobytes(), level=k)
     tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-    tex.repeat_x = tex.repeat_y = False
+    tex.repeat_x = tex.repeat_y = bool(repeat)
     return tex
 
 
@@ -135,12 +150,21 @@ class SceneRenderer:
     own framebuffer; :func:`render_scene` is the one-shot wrapper."""
 
     def __init__(self, scene: Scene, *, textures: LeafTextureSet | None = None,
-                 options: RenderOptions | None = None, ctx=None):
+                 bark_textures: BarkTextureSet | None = None, options: RenderOptions | None = None, ctx=None):
         self.scene = scene
         self.options = options = options or RenderOptions()
         self.ctx = ctx = ctx or get_context()
+        if options.bark_shader not in BARK_MODES:
+            raise CanopyError(f"bark_shader '{options.bark_shader}': use {', '.join(repr(m) for m in BARK_MODES)}")
         self.assets = scene_assets(scene)
+        for asset in self.assets:   # OBJ imports carry no tangents: derive them from the uvs
+            for mesh in (asset.branches, asset.leaves):
+                if mesh.tangents is None and mesh.triangle_count:
+                    mesh.tangents = compute_tangents(mesh)
         textures = textures or texture_set_for(scene.leaf_textures, scene.base_dir)
+        #: the branches' bark set; its albedo mean is the bark reflectance of the AO bake and of "lambert"
+        self.bark = (bark_textures or scene.bark_texture_set()).validate()
+        self.bark_reflectance = tuple(float(x) for x in self.bark.mean_albedo)
         self._resources: list = []
         self._vaos: dict = {}
         self.animated: dict[int, tuple] = {}  # mesh index -> (TreeAnimation, attribute buffer, feedback output, n)
@@ -161,9 +185,11 @@ class SceneRenderer:
         self.leaf_prog = self._keep(ctx.program(vertex_shader=vert, fragment_shader=load_glsl(
             _HERE / leaf_frag, **defines)))
         self.bark_prog = self._keep(ctx.program(vertex_shader=vert, fragment_shader=load_glsl(
-            _HERE / "bark_lambert.frag.glsl", **defines)))
+            _HERE / "bark.frag.glsl", **defines)))
         self.albedo = self._keep(_texture(ctx, textures.albedo, alpha_cutoff=options.alpha_cutoff))
         self.translucency = self._keep(_texture(ctx, textures.translucency))
+        self.bark_maps = {unit: self._keep(_texture(ctx, image, repeat=True)) for unit, image in zip(
+            BARK_UNITS.values(), (self.bark.albedo, self.bark.normal, self.bark.height))}
         self.thesis_textures: dict[int, object] = {}
         self.tangent_buffers: dict[int, object] = {}   # mesh index -> tangent vbo (thesis shader, static leaves)
         if self.thesis:
@@ -206,10 +232,9 @@ class SceneRenderer:
                                             .astype(np.float32).tobytes()))
                 ibo = self._keep(ctx.buffer(mesh.indices.astype(np.uint32).tobytes()))
                 self.meshes.append((vbo, ibo, inst, len(asset.instances), is_leaf, a_index))
-                if self.thesis and is_leaf:
-                    tangents = mesh.tangents if mesh.tangents is not None else np.zeros((mesh.vertex_count, 4))
+                if self.thesis or not is_leaf:   # the bark shader and the thesis leaf shader read tangents
                     self.tangent_buffers[len(self.meshes) - 1] = self._keep(ctx.buffer(
-                        np.asarray(tangents, np.float32).tobytes()))
+                        np.asarray(mesh.tangents, np.float32).tobytes()))
                 if a_index in self.animations:
                     anim = self.animations[a_index]
                     attrs = self._keep(ctx.buffer(anim.attributes(mesh, is_leaf).tobytes()))
@@ -266,7 +291,7 @@ class SceneRenderer:
 
         key = id(asset)
         if key not in self._ao_cache:
-            self._ao_cache[key] = cached_ao(asset, textures, bark_albedo=self.scene.bark_albedo,
+            self._ao_cache[key] = cached_ao(asset, textures, bark_albedo=self.bark_reflectance,
                                             rays=self.options.ao_rays, bounces=self.options.ao_bounces)
         ao = self._ao_cache[key]
         if is_leaf:
@@ -292,7 +317,7 @@ class SceneRenderer:
                 if self.per_pass:
                     content.append((attrs, "4f 1f 4f", "in_tangent", "in_branch", "in_weights"))
                 else:  # positions and normals (and tangents) from this frame's transform feedback
-                    moved = (out, "3f 3f 4f", "in_position", "in_normal", "in_tangent") if self.thesis and is_leaf \
+                    moved = (out, "3f 3f 4f", "in_position", "in_normal", "in_tangent") if self.thesis or not is_leaf \
                         else (out, "3f 3f 16x", "in_position", "in_normal")
                     content = [moved,
                                (vbo, "24x 2f 3f 3f", "in_uv", "in_ao_front", "in_ao_back"), (inst, "16f/i", "in_model")]
@@ -391,7 +416,9 @@ class SceneRenderer:
                     "u_sun_irradiance": tuple(float(x) for x in scene.sun_irradiance()), "u_sky_model": model,
                     "u_sky_radiance": L, "u_alpha_cutoff": float(options.alpha_cutoff),
                     "u_translucency_enabled": int(bool(options.translucency)), "u_albedo": 0, "u_translucency": 1,
-                    "u_bark_albedo": tuple(scene.bark_albedo)}
+                    "u_bark_albedo": self.bark_reflectance, "u_parallax_scale": float(self.bark.parallax_scale),
+                    "u_bark_repeat": float(scene.bark_textures.repeat),
+                    "u_bark_mode": BARK_MODES[options.bark_shader], **BARK_UNITS}
         if self.thesis:
             uniforms.update(self.thesis_uniforms)
         for prog in (self.leaf_prog, self.bark_prog):
@@ -406,6 +433,8 @@ class SceneRenderer:
         self.albedo.use(0)
         self.translucency.use(1)
         for unit, tex in self.thesis_textures.items():
+            tex.use(unit)
+        for unit, tex in self.bark_maps.items():
             tex.use(unit)
         self.ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
         self.ctx.enable(moderngl.DEPTH_TEST)
@@ -436,9 +465,10 @@ class SceneRenderer:
 
 
 def render_scene(scene: Scene, *, camera: str | None = None, textures: LeafTextureSet | None = None,
-                 options: RenderOptions | None = None) -> np.ndarray:
+                 bark_textures: BarkTextureSet | None = None, options: RenderOptions | None = None) -> np.ndarray:
     """Render ``scene`` from ``camera``; returns H x W x 4 float32 (linear RGB radiance W m^-2 sr^-1,
-    coverage alpha: 1 where geometry covers the pixel, 0 where the sky shows). Row 0 is the top."""
+    coverage alpha: 1 where geometry covers the pixel, 0 where the sky shows). Row 0 is the top.
+    ``textures`` / ``bark_textures`` replace the scene's leaf / bark texture sets."""
     options = options or RenderOptions()
     cam = scene.camera(camera)
     s = int(options.supersample)
@@ -448,7 +478,7 @@ def render_scene(scene: Scene, *, camera: str | None = None, textures: LeafTextu
     if max(width, height) > MAX_FRAMEBUFFER:
         raise CanopyError(f"{width}x{height} exceeds the {MAX_FRAMEBUFFER} framebuffer limit; lower supersample "
                           f"or render in tiles")
-    renderer = SceneRenderer(scene, textures=textures, options=options)
+    renderer = SceneRenderer(scene, textures=textures, bark_textures=bark_textures, options=options)
     ctx = renderer.ctx
     color = depth = fbo = None
     try:

@@ -6,9 +6,12 @@ camera, textures and lights:
 * leaves: one ``mi.Mesh`` per tree with a ``mask`` BSDF (opacity = the albedo alpha) around
   ``canopy_leaf_diffuse`` (two-sided Lambertian reflection with the albedo map plus Lambertian
   transmission with the translucency map; :mod:`reference.bsdfs.leaf_diffuse`);
-* branches: one ``mi.Mesh`` per tree, two-sided ``diffuse`` with the scene's bark albedo;
+* branches: one ``mi.Mesh`` per tree, ``twosided`` around ``normalmap`` around ``diffuse``: the bark
+  albedo map as the diffuse reflectance and the bark normal map as the shading normal, both tiled
+  ``repeat`` times per uv unit as on the real-time side (:func:`bark_bsdf`); no parallax (see there);
 * several placements of one tree: a ``shapegroup`` and one ``instance`` per placement;
-* camera: ``perspective`` with the vertical field of view, a ``box`` reconstruction filter;
+* camera: ``perspective`` with the vertical field of view (``orthographic`` for a camera with
+  ``ortho_size``), a ``box`` reconstruction filter;
 * sun: ``directional`` with the same irradiance; sky: ``constant`` radiance, hidden where directly
   seen so that the film's alpha is the coverage, then composited back (:mod:`reference.render`).
 
@@ -21,19 +24,59 @@ from __future__ import annotations
 import numpy as np
 
 from scenes.assets import scene_assets
+from scenes.bark import BarkTextureSet
 from scenes.mesh import Mesh
 from scenes.scene import Scene
 from scenes.textures import LeafTextureSet, texture_set_for, uv_rows
 
-__all__ = ["mitsuba_scene_dict", "mitsuba_mesh", "leaf_bsdf"]
+__all__ = ["mitsuba_scene_dict", "mitsuba_mesh", "leaf_bsdf", "bark_bsdf", "encode_normal_map"]
 
 
-def _bitmap(image: np.ndarray) -> dict:
+def _bitmap(image: np.ndarray, *, repeat: int | None = None) -> dict:
+    """A bilinear ``bitmap`` of ``image`` (linear values, no sRGB decoding), rows reordered so that row 0
+    is v = 0; ``repeat``: tiled that many times per uv unit (``wrap_mode = repeat``), else clamped."""
     import mitsuba as mi
 
     data = uv_rows(np.asarray(image, dtype=np.float32))
-    return {"type": "bitmap", "bitmap": mi.Bitmap(data), "raw": True, "filter_type": "bilinear",
-            "wrap_mode": "clamp"}
+    d = {"type": "bitmap", "bitmap": mi.Bitmap(data), "raw": True, "filter_type": "bilinear",
+         "wrap_mode": "clamp" if repeat is None else "repeat"}
+    if repeat is not None and repeat != 1:
+        d["to_uv"] = mi.ScalarTransform4f().scale([float(repeat), float(repeat), 1.0])
+    return d
+
+
+def encode_normal_map(normal: np.ndarray) -> np.ndarray:
+    """Signed tangent-space normals (H x W x 3) in the [0, 1] encoding of Mitsuba's ``normalmap`` BSDF,
+    ``c = (n + 1) / 2`` per component (it decodes ``n = 2 c - 1`` and normalises)."""
+    return (0.5 * (np.asarray(normal, np.float32) + 1.0)).astype(np.float32)
+
+
+def bark_bsdf(bark: BarkTextureSet, *, repeat: int = 1):
+    """The bark material: ``twosided`` around ``normalmap`` (the bark normal map) around ``diffuse`` (the
+    bark albedo map), both bitmaps bilinear, tiled ``repeat`` times per uv unit.
+
+    Conventions, as on the real-time side (``realtime/bark.frag.glsl``): the normal map is expressed in
+    the shading frame (s, t, n) that Mitsuba builds at a mesh hit, s = dp/du made perpendicular to the
+    interpolated normal n and t = n x s: the real-time (T, B, N) of a mesh with tangent handedness
+    w = +1, as every generated branch has (a mirrored uv mapping, w = -1, would read the map's y
+    mirrored here). ``twosided`` mirrors the local frame for the inside of a branch tube, as the shader
+    does. Mitsuba's ``normalmap`` drops light arriving from behind the geometric surface (as the shader
+    does), and in 3.9.1 it also multiplies the nested BSDF by the bump-terminator shadowing function of
+    Conty Estevez et al. 2019 of the light direction (a few per cent, up to a third for grazing sun on
+    steep bark; tests/test_reference_bark.py measures it) and re-orients a mapped normal that faces away
+    from the viewer: the thesis's shader has neither, so both are part of the measured real-time error.
+
+    Parallax mapping (thesis section 3.3.1) is a real-time approximation of displacement, an apparent
+    shift of the texture lookup with the viewing angle; the reference draws the flat branch surface
+    with the normal map and no displacement, so the parallax shift is part of the measured real-time
+    error, not something the reference models.
+    """
+    import mitsuba as mi
+
+    return mi.load_dict({"type": "twosided", "bsdf": {
+        "type": "normalmap",
+        "normalmap": _bitmap(encode_normal_map(bark.normal), repeat=repeat),
+        "bsdf": {"type": "diffuse", "reflectance": _bitmap(bark.albedo, repeat=repeat)}}})
 
 
 def leaf_bsdf(textures: LeafTextureSet, *, translucency: bool = True):
@@ -48,6 +91,20 @@ def leaf_bsdf(textures: LeafTextureSet, *, translucency: bool = True):
                  "transmittance": _bitmap(textures.translucency if translucency
                                           else np.zeros_like(textures.translucency))},
     })
+
+
+def _projection(cam) -> dict:
+    """The sensor type and placement: ``perspective`` with the vertical field of view, or
+    ``orthographic`` (Mitsuba's film spans x in [-1, 1], y in [-1/aspect, 1/aspect] in camera space,
+    so the window is scaled to ``cam.ortho_size``)."""
+    import mitsuba as mi
+
+    look = mi.ScalarTransform4f().look_at(origin=list(cam.position), target=list(cam.target), up=list(cam.up))
+    if cam.ortho_size is None:
+        return {"type": "perspective", "fov": float(cam.fov_y_deg), "fov_axis": "y", "to_world": look}
+    w, h = (float(v) for v in cam.ortho_size)
+    return {"type": "orthographic",
+            "to_world": look @ mi.ScalarTransform4f().scale([0.5 * w, 0.5 * h * cam.aspect, 1.0])}
 
 
 def mitsuba_mesh(mesh: Mesh, bsdf, *, name: str = "mesh"):
@@ -100,16 +157,17 @@ def sky_emitters(scene: Scene) -> dict:
 
 
 def mitsuba_scene_dict(scene: Scene, *, camera: str | None = None, textures: LeafTextureSet | None = None,
-                       max_depth: int = 8, translucency: bool = True, sky: bool = True) -> dict:
-    """The Mitsuba scene. ``max_depth = 2`` gives direct lighting only; ``sky = False`` drops the sky."""
+                       max_depth: int = 8, translucency: bool = True, sky: bool = True,
+                       bark_textures: BarkTextureSet | None = None) -> dict:
+    """The Mitsuba scene. ``max_depth = 2`` gives direct lighting only; ``sky = False`` drops the sky;
+    ``textures`` / ``bark_textures`` replace the scene's leaf / bark texture sets."""
     import mitsuba as mi
 
     cam = scene.camera(camera)
     textures = textures or texture_set_for(scene.leaf_textures, scene.base_dir)
     sun = scene.sun.unit_direction()
     leaf_material = leaf_bsdf(textures, translucency=translucency)
-    bark_material = mi.load_dict({"type": "twosided", "bsdf": {
-        "type": "diffuse", "reflectance": {"type": "rgb", "value": [float(x) for x in scene.bark_albedo]}}})
+    bark_material = None  # built for the first tree with branches
     d: dict = {
         "type": "scene",
         # volpath, not path: Mitsuba's path integrator treats the mask BSDF as opaque for shadow
@@ -120,12 +178,8 @@ def mitsuba_scene_dict(scene: Scene, *, camera: str | None = None, textures: Lea
         # exactly: L = L_hidden + (1 - alpha) * L_sky.
         "integrator": {"type": "volpath", "max_depth": max_depth, "hide_emitters": True},
         "sensor": {
-            "type": "perspective",
-            "fov": float(cam.fov_y_deg),
-            "fov_axis": "y",
+            **_projection(cam),
             "near_clip": 1e-3,
-            "to_world": mi.ScalarTransform4f().look_at(origin=list(cam.position), target=list(cam.target),
-                                                        up=list(cam.up)),
             "film": {"type": "hdrfilm", "width": int(cam.width), "height": int(cam.height),
                      "pixel_format": "rgba", "rfilter": {"type": "box"}},
             "sampler": {"type": "independent", "sample_count": 16},
@@ -141,6 +195,8 @@ def mitsuba_scene_dict(scene: Scene, *, camera: str | None = None, textures: Lea
     for i, asset in enumerate(scene_assets(scene)):
         shapes = {}
         if asset.branches.triangle_count:
+            if bark_material is None:
+                bark_material = bark_bsdf(bark_textures or scene.bark_texture_set(), repeat=scene.bark_textures.repeat)
             shapes["branches"] = mitsuba_mesh(asset.branches, bark_material, name=f"{asset.name}/branches")
         if asset.leaves.triangle_count:
             shapes["leaves"] = mitsuba_mesh(asset.leaves, leaf_material, name=f"{asset.name}/leaves")

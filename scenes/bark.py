@@ -35,6 +35,9 @@ tile size come from :func:`load_bark_textures`'s arguments (defaults: 10 mm and 
 sizes, albedo or height outside [0, 1], or a non-unit normal is a :class:`~scenes.errors.CanopyError`
 naming the file.
 
+Scenes name their set with :class:`scenes.scene.BarkTextureSpec` (procedural species, seed and
+resolution, or a folder), materialised through the asset cache by :func:`bark_textures_for`.
+
 Species (:data:`BARK_SPECIES`): ``oak`` (deeply furrowed: long vertical ridges broken into plates,
 fibrous, lichen on the ridges; 10 mm deep over a 150 mm tile) and ``beech`` (smooth grey bark with
 fine horizontal wrinkles and mottling; 1 mm deep over a 100 mm tile).
@@ -57,7 +60,7 @@ from scenes.imageio import read_exr, read_image, write_exr, write_png
 from scenes.textures import _check_finite, _noise, _smoothstep, _voronoi_edges, normals_from_height
 
 __all__ = ["BarkTextureSet", "generate_bark_textures", "load_bark_textures", "save_bark_textures",
-           "BARK_SPECIES", "BARK_GENERATOR_VERSION"]
+           "bark_textures_for", "with_mean_albedo", "BARK_SPECIES", "BARK_GENERATOR_VERSION"]
 
 BARK_GENERATOR_VERSION = 1
 BARK_SPECIES = ("oak", "beech")
@@ -89,6 +92,12 @@ class BarkTextureSet:
     @property
     def texel_mm(self) -> float:
         return float(self.tile_mm) / self.resolution[1]
+
+    @property
+    def mean_albedo(self) -> np.ndarray:
+        """The albedo map's mean per channel (3,): the one value that stands for the texture where a
+        single reflectance is needed (the AO bake's inter-reflection, the untextured Lambert bark)."""
+        return np.asarray(self.albedo, np.float64).mean(axis=(0, 1))
 
     def validate(self, where: str = "bark texture set", labels: dict[str, str] | None = None) -> "BarkTextureSet":
         labels = labels or {}
@@ -264,3 +273,62 @@ def load_bark_textures(directory: str | Path, *, depth_mm: float | None = None,
     ts = BarkTextureSet(albedo=maps["albedo"], normal=maps["normal"], height=maps["height"], depth_mm=depth,
                         tile_mm=tile, name=str(meta.get("name", directory.name)))
     return ts.validate(str(directory), labels)
+
+
+def with_mean_albedo(textures: BarkTextureSet, mean_albedo, *, where: str = "bark_albedo") -> BarkTextureSet:
+    """The set with its albedo map scaled per channel so that its mean is ``mean_albedo`` (RGB, linear):
+    the texture's pattern with the scene's bark colour. A channel whose texture mean is 0 cannot be
+    scaled; a scaled texel above 1 is not a reflectance: both are :class:`~scenes.errors.CanopyError`."""
+    target = np.broadcast_to(np.asarray(mean_albedo, np.float64), (3,))
+    if not np.all(np.isfinite(target)) or np.any(target < 0) or np.any(target >= 1):
+        raise CanopyError(f"{where} = {tuple(target)}: each channel must lie in [0, 1)")
+    mean = textures.mean_albedo
+    if np.any((mean <= 0) & (target > 0)):
+        raise CanopyError(f"{where}: the bark albedo map '{textures.name}' is black in a channel; it cannot be "
+                          f"tinted to {tuple(target)}")
+    scale = np.where(mean > 0, target / np.where(mean > 0, mean, 1.0), 0.0)
+    albedo = np.asarray(textures.albedo, np.float64) * scale
+    if albedo.max() > 1.0:
+        raise CanopyError(f"{where} = {tuple(target)} scales the bark albedo map '{textures.name}' above 1 "
+                          f"(brightest texel {albedo.max():.3g}); choose a darker bark_albedo")
+    return BarkTextureSet(albedo=albedo.astype(np.float32), normal=textures.normal, height=textures.height,
+                          depth_mm=textures.depth_mm, tile_mm=textures.tile_mm,
+                          name=f"{textures.name}-tint{target[0]:.3g},{target[1]:.3g},{target[2]:.3g}").validate(where)
+
+
+def bark_textures_for(spec, base_dir: str | Path = ".", *, mean_albedo=None, cache: bool = True) -> BarkTextureSet:
+    """Materialise a :class:`scenes.scene.BarkTextureSpec`: a procedural species through the asset cache
+    (:mod:`scenes.cache`, keyed by the generator version, species, seed and resolution), or the folder
+    ``spec.directory`` (relative to ``base_dir``) read by :func:`load_bark_textures`. ``mean_albedo``
+    (the scene's ``bark_albedo``, or None to keep the texture's own colour) tints the albedo map
+    (:func:`with_mean_albedo`)."""
+    if spec.procedural:
+        if spec.species not in _SPECIES:
+            raise CanopyError(f"bark_textures.species = '{spec.species}' is unknown; known: {', '.join(BARK_SPECIES)}")
+
+        def build() -> dict:
+            ts = generate_bark_textures(seed=spec.seed, resolution=spec.resolution, species=spec.species)
+            return {"albedo": ts.albedo, "normal": ts.normal, "height": ts.height,
+                    "depth_tile_mm": np.array([ts.depth_mm, ts.tile_mm], np.float64)}
+
+        if cache:
+            from scenes.cache import cache_key, cached_arrays
+
+            key = cache_key("bark-textures", BARK_GENERATOR_VERSION, spec.species, spec.seed, spec.resolution)
+            arrays, _ = cached_arrays("textures", f"bark-{spec.species}-{spec.resolution}-{key}", build)
+        else:
+            arrays = build()
+        depth, tile = (float(x) for x in arrays["depth_tile_mm"])
+        textures = BarkTextureSet(albedo=np.asarray(arrays["albedo"]), normal=np.asarray(arrays["normal"]),
+                                  height=np.asarray(arrays["height"]), depth_mm=depth, tile_mm=tile,
+                                  name=f"bark-{spec.species}-s{spec.seed}-r{spec.resolution}").validate()
+    else:
+        if not spec.directory:
+            raise CanopyError("bark_textures: procedural = false needs directory = 'path/to/set'")
+        path = Path(spec.directory)
+        if not path.is_absolute():
+            path = Path(base_dir) / path
+        textures = load_bark_textures(path)
+    if mean_albedo is not None:
+        textures = with_mean_albedo(textures, mean_albedo)
+    return textures

@@ -10,6 +10,8 @@
 ``tree-dense``, ``tree-sparse`` and their ``-ci`` levels of detail
     One generated tree (:mod:`scenes.trees`). Cameras ``far`` (the whole tree), ``near`` (the crown
     fills the frame) and ``inside`` (in the crown, looking up past the trunk), as in thesis Fig. 6.10.
+    Bark (:data:`TREE_BARK`): the furrowed ``oak`` set on ``tree-dense``, the smooth ``beech`` set on
+    ``tree-sparse``, so that the catalogue shows both (:mod:`scenes.bark`).
 ``grove`` or ``grove-N``
     An N x N grid (default 3) of ``tree-dense-ci`` instances with jittered position, rotation and scale
     (thesis section 6.4.1); the trees are instances of one tree, not copies.
@@ -26,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from scenes.errors import CanopyError
-from scenes.scene import Camera, LeafQuad, Scene, Sky, Sun, TextureSetSpec, TreeInstance, load_scene
+from scenes.scene import BarkTextureSpec, Camera, LeafQuad, Scene, Sky, Sun, TextureSetSpec, TreeInstance, load_scene
 
 __all__ = ["scene_names", "get_scene", "register_scene"]
 
@@ -61,6 +63,15 @@ def _leaf() -> Scene:
     ).validate()
 
 
+#: the bark texture set of each bundled tree (:class:`scenes.scene.BarkTextureSpec`: 512 x 512, four tiles
+#: around every branch, so that a tile is about 28 cm on the trunk of tree-dense-ci, radius 18 cm)
+TREE_BARK = {"tree-dense": "oak", "tree-dense-ci": "oak", "tree-sparse": "beech", "tree-sparse-ci": "beech"}
+
+
+def _bark(tree: str) -> BarkTextureSpec:
+    return BarkTextureSpec(procedural=True, species=TREE_BARK.get(tree, "oak"), seed=1, resolution=512, repeat=4)
+
+
 _TREE_SUN = Sun(direction=(0.45, 0.8, 0.4), irradiance=(3.0, 2.85, 2.6))
 #: the thesis lights its trees with the Preetham sky at turbidity 3 (section 6.3.5), rescaled so that the
 #: coupled sun gives about 3 W m^-2 per channel, the leaf scene's sun
@@ -93,7 +104,7 @@ def _tree_scene(tree: str, *, name: str | None = None, description: str = "") ->
     lo, hi = asset.bbox()
     return Scene(name=name or tree, description=description or f"One generated tree ({tree}) under a sun and a constant sky.",
                  cameras=_tree_cameras(lo, hi), default_camera="far", sun=_TREE_SUN, sky=_TREE_SKY,
-                 trees=[TreeInstance(tree=tree)],
+                 trees=[TreeInstance(tree=tree)], bark_textures=_bark(tree),
                  leaf_textures=TextureSetSpec(procedural=True, species=asset.leaf_texture, seed=1, resolution=1024)).validate()
 
 
@@ -119,7 +130,7 @@ def _branch() -> Scene:
             "below": Camera(position=(0.1 * d, -0.9 * d, 0.45 * d), target=(0.0, 0.0, 0.0), fov_y_deg=40.0,
                             width=512, height=512)}
     return Scene(name="branch", description=f"Twig {twig} of tree-dense with its leaves.", cameras=cams,
-                 default_camera="front", sun=_TREE_SUN, sky=_TREE_SKY, trees=[inst],
+                 default_camera="front", sun=_TREE_SUN, sky=_TREE_SKY, trees=[inst], bark_textures=_bark("tree-dense"),
                  leaf_textures=TextureSetSpec(procedural=True, species=full.leaf_texture, seed=1, resolution=1024)).validate()
 
 
@@ -146,6 +157,7 @@ def grove(n: int = 3, *, tree: str = "tree-dense-ci", seed: int = 6041, spacing:
     glo, ghi = np.array([-0.5 * extent, 0.0, -0.5 * extent]), np.array([0.5 * extent, 1.2 * h, 0.5 * extent])
     return Scene(name=f"grove-{n}", description=f"A {n} x {n} grid of {tree} instances (jittered, seed {seed}).",
                  cameras=_tree_cameras(glo, ghi), default_camera="far", sun=_TREE_SUN, sky=_TREE_SKY, trees=trees,
+                 bark_textures=_bark(tree),
                  leaf_textures=TextureSetSpec(procedural=True, species="broadleaf", seed=1, resolution=1024)).validate()
 
 

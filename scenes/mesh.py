@@ -14,7 +14,7 @@ import numpy as np
 
 from scenes.errors import CanopyError
 
-__all__ = ["Mesh", "merge_meshes"]
+__all__ = ["Mesh", "merge_meshes", "compute_tangents"]
 
 
 @dataclass
@@ -114,3 +114,44 @@ def merge_meshes(meshes: list[Mesh], *, name: str = "merged") -> Mesh:
         level=cat("level"),
         name=name,
     )
+
+
+def compute_tangents(mesh: Mesh) -> np.ndarray:
+    """Per-vertex tangents (N, 4) from the texture coordinates, for meshes that carry none (OBJ imports).
+
+    Lengyel's method (E. Lengyel, "Computing Tangent Space Basis Vectors for an Arbitrary Mesh", 2001;
+    thesis section 3.3.1: T and B point along increasing u and v): per triangle, the surface directions
+    of increasing u and v, ``T_f = (e1 dv2 - e2 dv1) / det`` and ``B_f = (e2 du1 - e1 du2) / det`` with
+    ``det = du1 dv2 - du2 dv1``, are summed at its corners (area-weighted: both scale with the area);
+    each vertex's sum is made perpendicular to its normal (Gram-Schmidt) and normalised, and
+    ``w = sign((N x T) . B)`` records the handedness (``B = w N x T``, :class:`Mesh`). Triangles with a
+    degenerate uv mapping (``det = 0``) add nothing; a vertex left without a tangent gets any unit vector
+    perpendicular to its normal, ``w = +1``.
+    """
+    p = mesh.positions.astype(np.float64)
+    uv = mesh.uvs.astype(np.float64)
+    nrm = mesh.normals.astype(np.float64)
+    nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-30)
+    i0, i1, i2 = mesh.indices[:, 0], mesh.indices[:, 1], mesh.indices[:, 2]
+    e1, e2 = p[i1] - p[i0], p[i2] - p[i0]
+    d1, d2 = uv[i1] - uv[i0], uv[i2] - uv[i0]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    ok = np.abs(det) > 1e-20
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)[:, None]
+    t_face = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv
+    b_face = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv
+    n = mesh.vertex_count
+    t_sum, b_sum = np.zeros((n, 3)), np.zeros((n, 3))
+    for corner in (i0, i1, i2):
+        np.add.at(t_sum, corner, t_face)
+        np.add.at(b_sum, corner, b_face)
+    t = t_sum - nrm * np.sum(nrm * t_sum, axis=1, keepdims=True)
+    length = np.linalg.norm(t, axis=1)
+    bad = length < 1e-12
+    if np.any(bad):  # any perpendicular vector
+        a = np.where(np.abs(nrm[bad, 0:1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        t[bad] = np.cross(a, nrm[bad])
+        length[bad] = np.linalg.norm(t[bad], axis=1)
+    t /= length[:, None]
+    w = np.where(np.sum(np.cross(nrm, t) * b_sum, axis=1) < 0.0, -1.0, 1.0)
+    return np.hstack([t, w[:, None]]).astype(np.float32)

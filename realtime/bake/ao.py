@@ -99,8 +99,8 @@ from scenes.textures import LeafTextureSet, uv_rows
 
 __all__ = ["AOBake", "BARK_ALBEDO", "bake_ao", "bake_ao_detail"]
 
-#: linear diffuse reflectance of bark for the inter-reflection (the value realtime.forward.BARK_ALBEDO
-#: draws the branches with until a bark texture set is wired in; grey-brown)
+#: linear diffuse reflectance of bark for the inter-reflection when the caller names none (grey-brown);
+#: the renderers pass the scene's bark albedo map mean, scenes.scene.Scene.bark_reflectance()
 BARK_ALBEDO = (0.20, 0.15, 0.11)
 
 #: Mitsuba's math::RayEpsilon<float> (1500 * 2^-24): rays start (1 + max|p|) * this off the surface
