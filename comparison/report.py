@@ -19,6 +19,7 @@ _CSS = """
 body{font-family:system-ui,sans-serif;margin:2rem;max-width:1400px;color:#222}
 h1{margin-bottom:.2rem} .pass{color:#1a7f37;font-weight:600} .fail{color:#cf222e;font-weight:600}
 table{border-collapse:collapse;margin:.5rem 0} td,th{border:1px solid #ccc;padding:.25rem .6rem;text-align:left}
+img.px{width:192px;image-rendering:pixelated} .small{font-size:.8rem;color:#444}
 th{background:#f3f3f3} td.num{text-align:right;font-variant-numeric:tabular-nums}
 .exp{border-top:2px solid #ddd;margin-top:2rem;padding-top:1rem}
 .row{display:flex;gap:1.5rem;flex-wrap:wrap;align-items:flex-start}
@@ -136,9 +137,71 @@ calls lit and the other shadowed. Threshold: {e(json.dumps(vis['thresholds']))}.
 constant-ambient baseline E_sky(n) against path-traced probes (sun off). Threshold: the AO's median
 relative error below the baseline's. Failures: {e('; '.join(aop['failures']) or 'none')}.</p>
 <table><tr><th>metric</th><th>value</th></tr>{rows}</table>{figs}</div>""")
+    leaf = data.get("leaf")
+    if leaf:
+        parts.append(_leaf_html(leaf))
     parts.append(f"<details><summary>metrics.json</summary><pre>{e(json.dumps(data, indent=2))}</pre></details>")
     parts.append("</body></html>")
     return "\n".join(parts)
+
+
+def _leaf_html(leaf: dict) -> str:
+    """The leaf study (comparison.leaf_study): decomposition table, per-direction rows, plots, slab."""
+    from comparison.leaf_study import COMPARISONS
+
+    e = html.escape
+    st = leaf["study"]
+    status = "<span class=pass>pass</span>" if leaf["passed"] else "<span class=fail>FAIL</span>"
+    m = leaf["metrics"]
+    labels = {"hl2-510nm": "thesis", "hl2-rgb": "rgb", "multipole": "multipole", "hl2-rgb-numpy": "projection",
+              "lambertian": "lambertian"}
+    head = "".join(f"<th>{h}</th>" for h in ("comparison", "relMSE", "FLIP", "ΔE2000", "area within 3 %",
+                                              "mean luminance ratio (median)"))
+    drows = "".join(
+        f"<tr><td>{e(name)}{'' if against == 'reference' else ' (against ' + e(against) + ')'}</td>"
+        + "".join(f"<td class=num>{_fmt(m.get(labels[key] + ' ' + k))}</td>"
+                  for k in ("relmse_mean", "flip_ldr_mean", "ciede2000_mean_mean", "within_3pct_mean",
+                            "luminance_ratio_median"))
+        + "</tr>" for name, key, against in COMPARISONS)
+    th_rows = "".join(f"<tr><td>{e(k)}</td><td class=num>{_fmt(m.get(k))}</td><td>"
+                      + e(" and ".join(f"{'≤' if b == 'max' else '≥'} {x:g}" for b, x in v.items())) + "</td></tr>"
+                      for k, v in leaf["thresholds"].items())
+    dir_rows = []
+    for r in leaf["rows"]:
+        sc = r["scores"]
+        imgs = "".join(f"<figure><img class=px src='{e(r['images'][k])}'><figcaption>{e(k)}</figcaption></figure>"
+                       for k in ("reference", "hl2-510nm", "hl2-510nm_relerr", "hl2-510nm_flip", "multipole",
+                                 "multipole_relerr", "lambertian_relerr") if k in r["images"])
+        nums = " · ".join(f"{e(k)}: relMSE {_fmt(v['relmse'])}, FLIP {_fmt(v['flip_ldr'])}, ΔE {_fmt(v['ciede2000_mean'])}, "
+                          f"within 3 % {v['within_3pct']:.1%}, ratio {v['luminance_ratio']:.2f}"
+                          for k, v in sc.items())
+        ceil = sc["hl2-510nm"].get("within_3pct_noise_ceiling")
+        dir_rows.append(f"<h4>{e(r['direction'])}: sun {r['elevation_deg']:g}° above the {e(r['side'])}, azimuth "
+                        f"{r['azimuth_deg']:g}°; camera {e(r['camera'])}"
+                        + (f"; noise ceiling of the 3 % test {ceil:.1%}" if ceil is not None else "")
+                        + f"</h4><div class='row maps'>{imgs}</div><p class=small>{nums}</p>")
+    plots = "".join(f"<figure><img src='{e(p)}' style='max-width:100%'></figure>" for p in leaf["plots"].values())
+    slab_rows = "".join(
+        f"<tr><td>{e(r['species'])}</td><td>{e(r['kind'])}</td><td class=num>{r['thickness_mm']:.2f}</td>"
+        f"<td class=num>{r['R_multipole']:.4f}</td><td class=num>{r['R_path']:.4f} ± {r['R_path_err']:.4f}</td>"
+        f"<td class=num>{r['T_multipole']:.4f}</td><td class=num>{r['T_path']:.4f} ± {r['T_path_err']:.4f}</td>"
+        f"<td class=num>{r['T_ratio']:.2f}</td></tr>" for r in leaf["slab"]["rows"])
+    return f"""<div class=exp id=leaf><h2>leaf: the HL2 leaf against the path-traced volume leaf — {status}</h2>
+<p>{e(st['species'])} leaf (seed {st['seed']}), {st['resolution']}x{st['resolution']} texels of
+{st['texel_mm'][0]:.2f} x {st['texel_mm'][1]:.2f} mm, one texel per pixel, orthographic camera on the unlit side, sun of unit
+irradiance from {st['directions']} directions; reference: volume leaf (grid {st['grid']}), {st['spp']} spp,
+{e(st['estimator'])} estimator. Each row compares one approximation (thesis section 3.5; decomposition (a)-(d) in
+comparison/leaf_study.py). "Area within 3 %": leaf texels whose transmitted luminance is within 3 % of the
+reference (thesis section 3.5.3's claim); the noise ceiling is what a perfect model would score against this
+reference's Monte Carlo noise (mean {_fmt(m.get('noise_ceiling_mean'))}). Failures: {e('; '.join(leaf['failures']) or 'none')}.</p>
+<table><tr>{head}</tr>{drows}</table>
+<h3>Thresholds</h3><table><tr><th>metric</th><th>value</th><th>bound</th></tr>{th_rows}</table>
+<h3>Error against sun elevation</h3><div class=row>{plots}</div>
+<h3>Multipole totals against the path-traced slab (same coefficients: {e(leaf['slab']['model'])}, {e(leaf['slab']['channel'])})</h3>
+<table><tr><th>species</th><th>row</th><th>d (mm)</th><th>R multipole</th><th>R path traced</th><th>T multipole</th>
+<th>T path traced</th><th>T ratio</th></tr>{slab_rows}</table>
+<h3>Per direction (error maps: signed relative error, blue = darker than the reference, ±50 %)</h3>
+{''.join(dir_rows)}</div>"""
 
 
 def write_report(result, path: str | Path) -> Path:

@@ -81,6 +81,8 @@ class Suite:
     visibility: bool = False
     #: include the AO-against-probes section (comparison.ao_probe)
     ao_probes: bool = False
+    #: the leaf experiment's settings (comparison.leaf_study.STUDIES key), or None
+    leaf_study: str | None = None
 
 
 _LEAF_THRESHOLDS = (
@@ -142,6 +144,7 @@ SUITES: dict[str, Suite] = {
         animation=True,
         visibility=True,
         ao_probes=True,
+        leaf_study="quick",
     ),
     "full": Suite(
         name="full",
@@ -151,6 +154,7 @@ SUITES: dict[str, Suite] = {
         + tuple(e for tree in ("tree-dense", "tree-sparse") for cam in ("far", "near", "inside")
                 for e in _tree_experiments(tree, cam, size=256, spp=512)),
         animation=True,
+        leaf_study="full",
     ),
 }
 

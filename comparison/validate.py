@@ -63,10 +63,11 @@ class SuiteResult:
     animation: dict | None = None
     visibility: dict | None = None
     ao_probes: dict | None = None
+    leaf: dict | None = None
 
     @property
     def passed(self) -> bool:
-        sections = [s for s in (self.animation, self.visibility, self.ao_probes) if s is not None]
+        sections = [s for s in (self.animation, self.visibility, self.ao_probes, self.leaf) if s is not None]
         return all(e.passed for e in self.experiments) and all(s["passed"] for s in sections)
 
     def to_json(self) -> dict:
@@ -91,6 +92,7 @@ class SuiteResult:
             **({"animation": self.animation} if self.animation is not None else {}),
             **({"visibility": self.visibility} if self.visibility is not None else {}),
             **({"ao_probes": self.ao_probes} if self.ao_probes is not None else {}),
+            **({"leaf": self.leaf} if self.leaf is not None else {}),
         }
 
 
@@ -208,11 +210,12 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
               quiet: bool = False, only: str | None = None) -> SuiteResult:
     """Run ``suite``, write ``out_dir/metrics.json``, ``out_dir/report.html`` and every image.
 
-    ``only``: run just the experiments whose name starts with this prefix (e.g. ``"leaf"``).
+    ``only``: run just the experiments whose name starts with this prefix (e.g. ``"leaf"``), and the
+    sections whose name does (``animation``, ``visibility``, ``ao_probes``, ``leaf``: the leaf study).
     """
     if only:
         picked = tuple(e for e in suite.experiments if e.name.startswith(only))
-        if not picked:
+        if not picked and not ("leaf".startswith(only) and suite.leaf_study):
             raise CanopyError(f"suite '{suite.name}' has no experiment starting with '{only}'; it has "
                               f"{', '.join(e.name for e in suite.experiments)}")
         suite = replace(suite, experiments=picked)
@@ -265,6 +268,21 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
         table["failures"] = [] if table["passed"] else [f"poisson12@2048 wrong_fraction = {default['wrong_fraction']:.4g} (needs <= 0.08)"]
         result.visibility = table
         result.timings_s["visibility"] = time.perf_counter() - t0
+    if suite.leaf_study and (not only or "leaf".startswith(only)):
+        from comparison.leaf_study import STUDIES, leaf_section
+
+        t0 = time.perf_counter()
+        task = None
+        with Progress(*columns, console=console, transient=True) as bar:
+            task = bar.add_task("leaf study", total=1)
+            result.leaf = leaf_section(out_dir, study=STUDIES[suite.leaf_study],
+                                       progress=lambda what, done, total: bar.update(task, description=what,
+                                                                                     completed=done, total=total))
+        result.leaf["metrics"] = {k: _json_float(v) for k, v in result.leaf["metrics"].items()}
+        result.leaf["summary"] = result.leaf["metrics"]
+        status = "[green]pass[/]" if result.leaf["passed"] else "[red]FAIL[/] " + "; ".join(result.leaf["failures"])
+        console.print(f"leaf study: {status}")
+        result.timings_s["leaf"] = time.perf_counter() - t0
     if suite.ao_probes and not only:
         from comparison.ao_probe import ao_probe_section
 
@@ -274,7 +292,7 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
         result.ao_probes["metrics"] = {k: _json_float(v) for k, v in result.ao_probes["metrics"].items()}
         result.timings_s["ao_probes"] = time.perf_counter() - t0
     result.timings_s["total"] = time.perf_counter() - t_start
-    if not result.experiments:
+    if not result.experiments and result.leaf is None:
         raise CanopyError(f"suite '{suite.name}' has no experiments")
     write_text(out_dir / "metrics.json", json.dumps(result.to_json(), indent=2))
     write_report(result, out_dir / "report.html")

@@ -10,7 +10,7 @@ import numpy as np
 
 from scenes.scene import Camera
 
-__all__ = ["look_at", "perspective", "view_projection"]
+__all__ = ["look_at", "perspective", "orthographic", "view_projection"]
 
 
 def look_at(eye, target, up) -> np.ndarray:
@@ -39,6 +39,21 @@ def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.
     return m
 
 
+def orthographic(width: float, height: float, near: float, far: float) -> np.ndarray:
+    """The OpenGL orthographic projection (glOrtho) of a ``width`` x ``height`` window centred on the
+    view axis."""
+    m = np.eye(4)
+    m[0, 0] = 2.0 / width
+    m[1, 1] = 2.0 / height
+    m[2, 2] = -2.0 / (far - near)
+    m[2, 3] = -(far + near) / (far - near)
+    return m
+
+
 def view_projection(camera: Camera, *, near: float, far: float) -> np.ndarray:
-    return perspective(camera.fov_y_deg, camera.aspect, near, far) @ look_at(camera.position, camera.target, camera.up)
+    """``P @ V``: perspective, or orthographic when ``camera.ortho_size`` is set."""
+    view = look_at(camera.position, camera.target, camera.up)
+    if camera.ortho_size is not None:
+        return orthographic(float(camera.ortho_size[0]), float(camera.ortho_size[1]), near, far) @ view
+    return perspective(camera.fov_y_deg, camera.aspect, near, far) @ view
 

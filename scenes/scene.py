@@ -55,7 +55,11 @@ def _unit(v, what: str) -> np.ndarray:
 
 @dataclass
 class Camera:
-    """A pinhole camera. ``fov_y_deg`` is the full vertical field of view."""
+    """A pinhole camera. ``fov_y_deg`` is the full vertical field of view. With ``ortho_size =
+    (width, height)`` (world units) the camera is orthographic instead: parallel rays along the view
+    axis through a window of that size centred on it (``fov_y_deg`` is then unused; pixels need not be
+    square). For shading, an orthographic camera should sit far from the scene along its axis: the
+    shaders take the view vector from the camera position."""
 
     position: Vec3 = (0.0, 0.0, 1.0)
     target: Vec3 = (0.0, 0.0, 0.0)
@@ -63,10 +67,15 @@ class Camera:
     fov_y_deg: float = 40.0
     width: int = 256
     height: int = 256
+    ortho_size: tuple[float, float] | None = None
 
     def validate(self) -> "Camera":
         if not (0.0 < self.fov_y_deg < 180.0):
             raise CanopyError(f"camera.fov_y_deg = {self.fov_y_deg}: must lie in (0, 180) degrees")
+        if self.ortho_size is not None:
+            size = tuple(float(v) for v in self.ortho_size)
+            if len(size) != 2 or not all(math.isfinite(v) and v > 0 for v in size):
+                raise CanopyError(f"camera.ortho_size = {self.ortho_size}: give (width, height), both positive")
         if self.width < 1 or self.height < 1:
             raise CanopyError(f"camera: image size {self.width}x{self.height} must be at least 1x1")
         forward = _unit(np.subtract(self.target, self.position), "camera target - position")
@@ -81,7 +90,11 @@ class Camera:
 
     def pixel_directions(self) -> np.ndarray:
         """World-space unit directions of the rays through the pixel centres, H x W x 3, row 0 at the
-        top (the pinhole both renderers use: OpenGL's perspective, Mitsuba's ``perspective``)."""
+        top (the pinhole both renderers use: OpenGL's perspective, Mitsuba's ``perspective``); every
+        pixel the view axis for an orthographic camera."""
+        if self.ortho_size is not None:
+            f = _unit(np.subtract(self.target, self.position), "camera target - position")
+            return np.broadcast_to(f, (self.height, self.width, 3)).copy()
         t = math.tan(math.radians(self.fov_y_deg) / 2.0)
         x = ((np.arange(self.width) + 0.5) / self.width * 2.0 - 1.0) * t * self.aspect
         y = (1.0 - (np.arange(self.height) + 0.5) / self.height * 2.0) * t

@@ -1,0 +1,413 @@
+"""The ``leaf`` experiment: how far is the HL2 leaf from path-traced ground truth, and which
+approximation costs what (Kusternig 2009, chapter 3; Habel et al. 2007).
+
+Set-up
+------
+One procedural leaf (:func:`scenes.textures.generate_leaf_textures`), lit by a sun of unit irradiance
+from each of the study's directions (leaf frame: x = u, y = v, z = front normal; at least 8 lighting
+the front and 8 the back in the full suite, grazing ones included), seen *from the unlit side* by an
+orthographic camera along the normal with one texel per pixel: the picture is the transmitted
+radiance, the quantity the HL2 map stands for (thesis section 3.5.4). No sky, no shadows, no AO.
+
+* **reference**: the volume leaf of :mod:`reference.leaf` (displaced closed mesh, rough dielectric
+  faces, homogeneous medium with the material's *transport* coefficients, i.e. the ones fitted to the
+  same PROSPECT targets by exact transport), path traced with boundary next-event estimation
+  (:mod:`reference.leaf_paths`); mean and per-pixel variance.
+* **thesis** (``hl2-510nm``): the real-time leaf shader (``leaf_hl2.frag.glsl``, rendered by OpenGL)
+  with the thesis's 510 nm HL2 bake tinted by the translucency map;
+* ``hl2-rgb``: the same shader with the per-channel RGB bake (beyond the thesis);
+* ``lambertian``: the shader's Lambertian-translucency switch, the thesis's baseline (Fig. 3.10);
+* ``multipole``: the bake's transport for exactly this sun direction, without the HL2 projection
+  (:func:`realtime.translucency.bake.transmitted_radiance`, RGB; NumPy);
+* ``hl2-rgb-numpy``: the RGB HL2 reconstruction in NumPy (the same numbers the shader gets).
+
+The decomposition (each row of the report's table is one comparison):
+
+(a) diffusion model vs path tracing: ``multipole`` against the reference;
+(b) HL2 projection: ``hl2-rgb-numpy`` against ``multipole`` (3 coefficients instead of the exact
+    per-direction transport);
+(c) the Lambertian baseline: ``lambertian`` against the reference;
+(d) 510 nm luminance vs RGB bake: ``hl2-510nm`` and ``hl2-rgb`` each against the reference.
+
+Per direction and comparison: relMSE of the luminance over the leaf interior (epsilon 1 % of the
+reference's mean; per channel it would be swamped by the near-zero blue the leaf lets through),
+FLIP (LDR, exposure from the reference) and mean CIEDE2000 (:func:`comparison.metrics.compare_images`),
+the ratio of mean transmitted luminance (bias), and the
+thesis's claim: the **fraction of leaf area whose transmitted radiance (luminance) is within 3 % of the
+reference** (section 3.5.3), over leaf texels one texel inside the outline. Beside it the *noise
+ceiling*: the fraction a perfect model would score against this reference's Monte Carlo noise,
+``mean(erf(0.03 Y / (sigma sqrt 2)))``.
+
+Also: the multipole's total R and T (:func:`~realtime.translucency.multipole.multipole_rt_total`)
+against the path-traced infinite slab (:func:`reference.slab.slab_rt`) with *the same* coefficients,
+for the default leaves (the multipole-fitted sigma of every species, green) and a thickness sweep.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from comparison.suites import Threshold
+
+__all__ = ["LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section", "sun_vector", "VARIANTS",
+           "COMPARISONS"]
+
+#: the images each direction gets
+VARIANTS = ("hl2-510nm", "hl2-rgb", "lambertian", "multipole", "hl2-rgb-numpy")
+#: (row name, test image, against) -- "reference" is the path tracer
+COMPARISONS = (
+    ("thesis: HL2 510 nm + tint", "hl2-510nm", "reference"),
+    ("(d) HL2 RGB bake", "hl2-rgb", "reference"),
+    ("(a) diffusion: per-direction multipole", "multipole", "reference"),
+    ("(b) HL2 projection: 3 coefficients vs per-direction", "hl2-rgb-numpy", "multipole"),
+    ("(c) Lambertian baseline", "lambertian", "reference"),
+)
+_LUM = np.array([0.2126, 0.7152, 0.0722])
+_TOLERANCE = 0.03
+#: relMSE's epsilon, relative to the reference's mean over the leaf (the images are per unit sun
+#: irradiance, ~0.01 /sr, so the harness's absolute epsilon of 1e-2 would swamp them)
+_RELMSE_EPS = 0.01
+
+
+def sun_vector(elevation_deg: float, azimuth_deg: float, side: str) -> np.ndarray:
+    """Unit vector towards the sun in the leaf frame: ``elevation`` above the lit side's plane,
+    ``azimuth`` from +u towards +v."""
+    e, a = math.radians(elevation_deg), math.radians(azimuth_deg)
+    z = math.sin(e) if side == "front" else -math.sin(e)
+    return np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), z])
+
+
+def _ring(side: str, offset: float) -> tuple:
+    elevations = (90.0, 75.0, 60.0, 45.0, 30.0, 20.0, 10.0, 5.0)
+    return tuple((e, (offset + 45.0 * k) % 360.0, side) for k, e in enumerate(elevations))
+
+
+@dataclass(frozen=True)
+class LeafStudy:
+    """What the leaf experiment renders. ``directions``: (elevation deg, azimuth deg, lit side)."""
+
+    species: str = "broadleaf"
+    seed: int = 1
+    resolution: int = 64
+    spp: int = 16384
+    directions: tuple = field(default_factory=lambda: _ring("front", 0.0) + _ring("back", 22.5))
+    slab_thickness_mm: tuple = (0.05, 0.1, 0.17, 0.25, 0.35, 0.5)
+    slab_spp: int = 1 << 16
+    grid: int = 256
+    thresholds: tuple = ()
+
+
+#: Bounds on what the approximations reach, measured by the quick study on the CPU box (llvm_ad_rgb,
+#: 32x32 texels, 2048 spp, 2026-12-13), with headroom for Monte Carlo noise; a change of the shader,
+#: the bake, the tint, the material fit or the reference moves them out. Measured: thesis relMSE 0.56,
+#: FLIP 0.52, luminance ratio 1.62 (the HL2 leaf is brighter than the path-traced one seen along the
+#: normal); HL2 projection against the per-direction multipole relMSE 0.24, ratio 1.12; the
+#: per-direction multipole 2.67 x the reference (a Lambertian exit of T / pi against a medium that
+#: transmits two thirds of its green light unscattered, away from the camera); the path-traced slab
+#: transmits 1.88 x the multipole's T with the same sigma.
+_QUICK_THRESHOLDS = (
+    Threshold("thesis relmse_mean", max=1.2),
+    Threshold("thesis flip_ldr_mean", max=0.65),
+    Threshold("thesis luminance_ratio_median", min=1.1, max=2.4),
+    Threshold("projection relmse_mean", max=0.5),
+    Threshold("projection luminance_ratio_median", min=0.9, max=1.35),
+    Threshold("multipole luminance_ratio_median", min=2.0, max=3.4),
+    Threshold("slab T_path/T_multipole", min=1.6, max=2.2),
+)
+
+QUICK_LEAF_STUDY = LeafStudy(
+    resolution=32, spp=2048,
+    directions=((60.0, 30.0, "front"), (15.0, 200.0, "front"), (45.0, 120.0, "back"), (8.0, 300.0, "back")),
+    slab_thickness_mm=(0.1, 0.17, 0.3), slab_spp=1 << 14, grid=128, thresholds=_QUICK_THRESHOLDS)
+FULL_LEAF_STUDY = LeafStudy(thresholds=_QUICK_THRESHOLDS)
+STUDIES = {"quick": QUICK_LEAF_STUDY, "full": FULL_LEAF_STUDY}
+
+
+# ----------------------------------------------------------------------------------------------------
+# renders
+
+
+def _leaf_scene(textures, sun_dir, resolution: int, side_seen: str):
+    """The catalogue's one-leaf scene with the texture square exactly in an orthographic view."""
+    from scenes.catalogue import get_scene
+    from scenes.scene import Camera, LeafQuad, Sun
+
+    w_mm, l_mm = textures.size_mm
+    w, length = w_mm / 1000.0, l_mm / 1000.0
+    scene = get_scene("leaf")
+    scene.leaves = [LeafQuad(petiole=(0.0, 0.0, 0.0), axis=(0.0, 1.0, 0.0), normal=(0.0, 0.0, 1.0), width=w,
+                             length=length)]
+    centre = (0.0, 0.5 * length, 0.0)
+    z = 10.0 if side_seen == "front" else -10.0  # far away: the shaders' view vector is the axis
+    scene.cameras["ortho"] = Camera(position=(0.0, 0.5 * length, z), target=centre, up=(0.0, 1.0, 0.0),
+                                    width=resolution, height=resolution, ortho_size=(w, length))
+    scene.default_camera = "ortho"
+    scene.sun = Sun(direction=tuple(float(v) for v in sun_dir), irradiance=(1.0, 1.0, 1.0))
+    return scene
+
+
+def _realtime(textures, material, sun_dir, resolution: int, side_seen: str, **options) -> np.ndarray:
+    from realtime.forward import RenderOptions, render_scene
+    from realtime.shadow import ShadowSettings
+
+    scene = _leaf_scene(textures, sun_dir, resolution, side_seen)
+    img = render_scene(scene, camera="ortho", textures=textures, options=RenderOptions(
+        leaf_shader="thesis", leaf_material=material, sky=False, ao=False, draw_branches=False,
+        shadows=ShadowSettings(filter="off"), supersample=4, **options))[..., :3].astype(np.float64)
+    return img[:, ::-1] if side_seen == "back" else img  # the back camera sees +u on its left
+
+
+def _numpy_terms(textures, material, l: np.ndarray, hl2: dict) -> dict[str, np.ndarray]:
+    """``multipole`` and ``hl2-rgb-numpy`` images (texture layout, per unit sun irradiance)."""
+    from realtime.translucency.bake import transmitted_radiance
+    from realtime.translucency.hl2 import hl2_weights
+
+    lit = "front" if l[2] > 0 else "back"
+    lts = np.array([l[0], l[1], abs(l[2])])
+    mp = transmitted_radiance(textures, material, lts[None], mode="rgb", side=lit)[0].astype(np.float64)
+    c = hl2["front_lit" if lit == "front" else "back_lit"].astype(np.float64)  # (3 basis, H, W, RGB)
+    w = hl2_weights(lts)
+    recon = np.einsum("i,ihwc->hwc", w, c) * max(lts[2], 0.0)
+    return {"multipole": mp, "hl2-rgb-numpy": recon}
+
+
+# ----------------------------------------------------------------------------------------------------
+# scoring
+
+
+def _interior(alpha: np.ndarray) -> np.ndarray:
+    from scipy.ndimage import binary_erosion
+
+    return binary_erosion(alpha > 0.5, iterations=1)
+
+
+def _score(ref: np.ndarray, test: np.ndarray, ref_var: np.ndarray | None, dof: float | None,
+           interior: np.ndarray) -> tuple[dict, dict]:
+    from comparison.metrics import compare_images
+
+    res = compare_images(ref, test, reference_variance=ref_var, variance_dof=dof)
+    m = res["metrics"]
+    y_r, y_t = ref @ _LUM, test @ _LUM
+    yr, yt = y_r[interior], y_t[interior]
+
+    rel = (y_t - y_r) / np.maximum(y_r, 1e-12)
+    eps = (_RELMSE_EPS * float(yr.mean())) ** 2
+    relmse = float(np.mean((yt - yr) ** 2 / (yr ** 2 + eps)))
+    out = {"relmse": relmse, "flip_ldr": m["flip_ldr"], "ciede2000_mean": m["ciede2000_mean"],
+           "within_3pct": float(np.mean(np.abs(yt - yr) <= _TOLERANCE * yr)),
+           "luminance_ratio": float(yt.mean() / max(yr.mean(), 1e-30))}
+    if ref_var is not None:
+        from scipy.special import erf
+
+        sd = np.sqrt(np.maximum(ref_var @ (_LUM ** 2), 0.0))[interior]
+        out["within_3pct_noise_ceiling"] = float(np.mean(erf(_TOLERANCE * yr / np.maximum(sd, 1e-30) / math.sqrt(2))))
+        out["reference_rel_sd_median"] = float(np.median(sd / np.maximum(yr, 1e-30)))
+    return out, {"relative_error": np.where(interior, rel, np.nan), "flip": res["maps"]["flip_ldr"]}
+
+
+def _slab_table(study: LeafStudy, progress) -> dict:
+    """Multipole totals against the path-traced slab, same coefficients (green, multipole fit)."""
+    from realtime.translucency.multipole import multipole_rt_total
+    from reference.slab import slab_rt
+    from scenes.leaf_material import LEAF_MATERIALS, leaf_material
+
+    rows = []
+    species = sorted(LEAF_MATERIALS) if study.slab_spp >= (1 << 16) else [study.species]
+    jobs = [(sp, leaf_material(sp).thickness_mm, "default") for sp in species]
+    jobs += [(study.species, float(d), "sweep") for d in study.slab_thickness_mm]
+    for k, (sp, d, kind) in enumerate(jobs):
+        mat = leaf_material(sp)
+        sa, ss = (float(np.atleast_1d(v)[1]) for v in mat.coefficients("rgb", model="multipole"))
+        R_mp, T_mp = (float(v) for v in multipole_rt_total(sa, ss, d, mat.ior, mat.g))
+        pt = slab_rt(sa, ss, d, mat.ior, mat.g, spp=study.slab_spp, seed=11 + k)
+        rows.append({"species": sp, "kind": kind, "thickness_mm": d, "sigma_a": sa, "sigma_s": ss,
+                     "R_multipole": R_mp, "T_multipole": T_mp, "R_path": pt.R, "T_path": pt.T,
+                     "R_path_err": pt.R_err, "T_path_err": pt.T_err,
+                     "T_ratio": pt.T / max(T_mp, 1e-30), "R_ratio": pt.R / max(R_mp, 1e-30)})
+        if progress is not None:
+            progress(f"slab {sp} d = {d:.2f} mm", k + 1, len(jobs))
+    return {"rows": rows, "channel": "G", "model": "multipole-fitted sigma"}
+
+
+# ----------------------------------------------------------------------------------------------------
+# pictures
+
+
+def _png(path: Path, rgb: np.ndarray) -> str:
+    from scenes.imageio import write_png
+
+    return str(write_png(path, np.clip(rgb, 0.0, 1.0)))
+
+
+def _plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from scenes.atomic import atomic_path
+
+    files = {}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for name, key, marker in (("thesis (HL2 510 nm)", "hl2-510nm", "o"), ("HL2 RGB", "hl2-rgb", "s"),
+                              ("per-direction multipole", "multipole", "^"), ("Lambertian", "lambertian", "x")):
+        for side, ls in (("front", "-"), ("back", "--")):
+            pts = sorted((r["elevation_deg"], r["scores"][key]["relmse"], r["scores"][key]["within_3pct"])
+                         for r in rows if r["side"] == side)
+            if not pts:
+                continue
+            e, rm, w3 = zip(*pts)
+            axes[0].plot(e, rm, ls, marker=marker, label=f"{name}, {side}-lit")
+            axes[1].plot(e, w3, ls, marker=marker, label=f"{name}, {side}-lit")
+    ceil = sorted((r["elevation_deg"], r["scores"]["hl2-510nm"].get("within_3pct_noise_ceiling", np.nan)) for r in rows)
+    axes[1].plot(*zip(*ceil), ":", color="grey", label="noise ceiling")
+    axes[0].set_yscale("log")
+    axes[0].set_xlabel("sun elevation above the lit side (deg)")
+    axes[0].set_ylabel("relMSE against the path tracer")
+    axes[1].set_xlabel("sun elevation above the lit side (deg)")
+    axes[1].set_ylabel("leaf area within 3 % of the reference")
+    axes[1].set_ylim(0, 1)
+    axes[1].legend(fontsize=6, loc="upper right")
+    fig.tight_layout()
+    with atomic_path(out / "error_vs_elevation.png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    files["error_vs_elevation"] = "error_vs_elevation.png"
+
+    sweep = [r for r in slab["rows"] if r["kind"] == "sweep"]
+    if sweep:
+        fig, ax = plt.subplots(figsize=(5, 3.6))
+        d = [r["thickness_mm"] for r in sweep]
+        ax.plot(d, [r["T_multipole"] for r in sweep], "-o", label="T multipole")
+        ax.errorbar(d, [r["T_path"] for r in sweep], yerr=[2 * r["T_path_err"] for r in sweep], fmt="-s",
+                    label="T path traced")
+        ax.plot(d, [r["R_multipole"] for r in sweep], "-o", label="R multipole")
+        ax.errorbar(d, [r["R_path"] for r in sweep], yerr=[2 * r["R_path_err"] for r in sweep], fmt="-s",
+                    label="R path traced")
+        ax.set_xlabel("slab thickness (mm)")
+        ax.set_ylabel(f"total R, T ({slab['channel']}, same sigma)")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        with atomic_path(out / "slab_sweep.png") as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+        plt.close(fig)
+        files["slab_sweep"] = "slab_sweep.png"
+    return files
+
+
+# ----------------------------------------------------------------------------------------------------
+# the section
+
+
+def _summary(rows: list[dict]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for label, key in (("thesis", "hl2-510nm"), ("rgb", "hl2-rgb"), ("multipole", "multipole"),
+                       ("projection", "hl2-rgb-numpy"), ("lambertian", "lambertian")):
+        for metric in ("relmse", "flip_ldr", "ciede2000_mean", "within_3pct"):
+            vals = [r["scores"][key][metric] for r in rows]
+            out[f"{label} {metric}_mean"] = float(np.mean(vals))
+        out[f"{label} luminance_ratio_median"] = float(np.median([r["scores"][key]["luminance_ratio"] for r in rows]))
+    out["noise_ceiling_mean"] = float(np.mean([r["scores"]["hl2-510nm"].get("within_3pct_noise_ceiling", np.nan)
+                                               for r in rows]))
+    return out
+
+
+def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, progress=None) -> dict:
+    """Run the leaf experiment, write its pictures under ``out_dir/leaf/`` and return the report
+    section (``rows`` per direction, ``summary``, ``slab``, ``plots``, ``thresholds``, ``passed``)."""
+    from comparison.errormaps import diverging, heatmap
+    from comparison.metrics import exposure_scale, tonemap
+    from realtime.leaf_shading import hl2_maps
+    from reference.leaf import render_volume_leaf
+    from scenes.imageio import write_exr
+    from scenes.leaf_material import leaf_material
+    from scenes.textures import generate_leaf_textures
+
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir)
+    d = out_dir / "leaf"
+    textures = generate_leaf_textures(seed=study.seed, resolution=study.resolution, species=study.species)
+    material = leaf_material(study.species)
+    hl2 = hl2_maps(textures, material, "rgb")
+    interior = _interior(textures.alpha)
+    rows = []
+    timings = {"reference": 0.0, "realtime": 0.0, "numpy": 0.0}
+    n_dir = len(study.directions)
+    for k, (elev, azim, side) in enumerate(study.directions):
+        l = sun_vector(elev, azim, side)
+        seen = "back" if side == "front" else "front"
+        tag = f"{side}-e{elev:g}-a{azim:g}"
+        if progress is not None:
+            progress(f"leaf {tag}: reference", k, n_dir)
+        t = time.perf_counter()
+        ref, var = render_volume_leaf(textures, material, sun_direction=l, width=study.resolution,
+                                      height=study.resolution, spp=study.spp, camera=f"orthographic-{seen}",
+                                      estimator="boundary-nee", grid=study.grid, seed=study.seed * 7919 + k)
+        timings["reference"] += time.perf_counter() - t
+        t = time.perf_counter()
+        images = {
+            "hl2-510nm": _realtime(textures, material, l, study.resolution, seen, hl2_mode="510nm"),
+            "hl2-rgb": _realtime(textures, material, l, study.resolution, seen, hl2_mode="rgb"),
+            "lambertian": _realtime(textures, material, l, study.resolution, seen, translucency_model="lambertian"),
+        }
+        timings["realtime"] += time.perf_counter() - t
+        t = time.perf_counter()
+        images.update(_numpy_terms(textures, material, l, hl2))
+        timings["numpy"] += time.perf_counter() - t
+        images["reference"] = ref
+        scores, maps = {}, {}
+        for _, key, against in COMPARISONS:
+            scores[key], maps[key] = _score(images[against], images[key], var if against == "reference" else None,
+                                            study.spp - 1 if against == "reference" else None, interior)
+        s = exposure_scale(ref)
+        files = {}
+        for key in ("reference", "hl2-510nm", "hl2-rgb", "multipole", "lambertian"):
+            files[key] = str(Path(_png(d / tag / f"{key}.png", tonemap(images[key], scale=s))).relative_to(out_dir))
+        write_exr(d / tag / "reference.exr", ref)
+        write_exr(d / tag / "reference_variance.exr", var, channels=("var.R", "var.G", "var.B"))
+        write_exr(d / tag / "hl2-510nm.exr", images["hl2-510nm"])
+        for key in ("hl2-510nm", "multipole", "lambertian"):
+            rel = np.nan_to_num(maps[key]["relative_error"], nan=0.0)
+            files[f"{key}_relerr"] = str(Path(_png(d / tag / f"{key}_relerr.png",
+                                                   diverging(rel, limit=0.5))).relative_to(out_dir))
+        files["hl2-510nm_flip"] = str(Path(_png(d / tag / "hl2-510nm_flip.png",
+                                                heatmap(maps["hl2-510nm"]["flip"], vmin=0.0, vmax=1.0))).relative_to(out_dir))
+        rows.append({"direction": tag, "elevation_deg": float(elev), "azimuth_deg": float(azim), "side": side,
+                     "sun_direction": [float(v) for v in l], "camera": f"orthographic-{seen}", "scores": scores,
+                     "images": files})
+    if progress is not None:
+        progress("leaf: multipole against the path-traced slab", n_dir, n_dir)
+    t = time.perf_counter()
+    slab = _slab_table(study, None)
+    timings["slab"] = time.perf_counter() - t
+    plots = _plots(d, rows, slab)
+    summary = _summary(rows)
+    default = next(r for r in slab["rows"] if r["kind"] == "default" and r["species"] == study.species)
+    summary["slab T_path/T_multipole"] = float(default["T_ratio"])
+    summary["slab R_path/R_multipole"] = float(default["R_ratio"])
+    failures = []
+    for th in study.thresholds:
+        v = summary.get(th.metric, float("nan"))
+        if not th.check(v):
+            failures.append(f"{th.metric} = {v:.4g} (needs {th.describe()})")
+    timings["total"] = time.perf_counter() - t0
+    return {
+        "study": {"species": study.species, "seed": study.seed, "resolution": study.resolution, "spp": study.spp,
+                  "texel_mm": [textures.size_mm[0] / study.resolution, textures.size_mm[1] / study.resolution],
+                  "directions": len(study.directions), "estimator": "boundary-nee", "grid": study.grid},
+        "rows": rows,
+        "summary": summary,
+        "metrics": summary,
+        "slab": slab,
+        "plots": {k: f"leaf/{v}" for k, v in plots.items()},
+        "thresholds": {th.metric: th.to_json() for th in study.thresholds},
+        "failures": failures,
+        "passed": not failures,
+        "seconds": timings["total"],
+        "timings_s": timings,
+    }
