@@ -23,7 +23,9 @@ radiance, the quantity the HL2 map stands for (thesis section 3.5.4). No sky, no
 
 The decomposition (each row of the report's table is one comparison):
 
-(a) diffusion model vs path tracing: ``multipole`` against the reference;
+(a) diffusion model vs path tracing: ``multipole`` against the reference; and (a') against
+    ``reference-multipole``, the volume leaf path traced with the *multipole's* sigma (the HL2 bake's
+    own medium): the diffusion approximation alone, without the difference between the two fits;
 (b) HL2 projection: ``hl2-rgb-numpy`` against ``multipole`` (3 coefficients instead of the exact
     per-direction transport);
 (c) the Lambertian baseline: ``lambertian`` against the reference;
@@ -54,7 +56,7 @@ import numpy as np
 
 from comparison.suites import Threshold
 
-__all__ = ["LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section", "sun_vector", "VARIANTS",
+__all__ = ["score_key", "SUMMARY_LABELS", "LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section", "sun_vector", "VARIANTS",
            "COMPARISONS"]
 
 #: the images each direction gets
@@ -64,6 +66,7 @@ COMPARISONS = (
     ("thesis: HL2 510 nm + tint", "hl2-510nm", "reference"),
     ("(d) HL2 RGB bake", "hl2-rgb", "reference"),
     ("(a) diffusion: per-direction multipole", "multipole", "reference"),
+    ("(a') diffusion, same medium: per-direction multipole", "multipole", "reference-multipole"),
     ("(b) HL2 projection: 3 coefficients vs per-direction", "hl2-rgb-numpy", "multipole"),
     ("(c) Lambertian baseline", "lambertian", "reference"),
 )
@@ -72,6 +75,18 @@ _TOLERANCE = 0.03
 #: relMSE's epsilon, relative to the reference's mean over the leaf (the images are per unit sun
 #: irradiance, ~0.01 /sr, so the harness's absolute epsilon of 1e-2 would swamp them)
 _RELMSE_EPS = 0.01
+
+
+#: the summary's label of each comparison (thresholds and the report use it)
+SUMMARY_LABELS = {"hl2-510nm": "thesis", "hl2-rgb": "rgb", "multipole": "multipole",
+                  "multipole vs reference-multipole": "multipole_same_medium",
+                  "hl2-rgb-numpy vs multipole": "projection", "lambertian": "lambertian"}
+
+
+def score_key(key: str, against: str) -> str:
+    """The name of a comparison's scores in a row: the test image's name against the reference,
+    ``"<test> vs <against>"`` otherwise."""
+    return key if against == "reference" else f"{key} vs {against}"
 
 
 def sun_vector(elevation_deg: float, azimuth_deg: float, side: str) -> np.ndarray:
@@ -94,7 +109,7 @@ class LeafStudy:
     species: str = "broadleaf"
     seed: int = 1
     resolution: int = 64
-    spp: int = 16384
+    spp: int = 8192
     directions: tuple = field(default_factory=lambda: _ring("front", 0.0) + _ring("back", 22.5))
     slab_thickness_mm: tuple = (0.05, 0.1, 0.17, 0.25, 0.35, 0.5)
     slab_spp: int = 1 << 16
@@ -108,8 +123,10 @@ class LeafStudy:
 #: FLIP 0.52, luminance ratio 1.62 (the HL2 leaf is brighter than the path-traced one seen along the
 #: normal); HL2 projection against the per-direction multipole relMSE 0.24, ratio 1.12; the
 #: per-direction multipole 2.67 x the reference (a Lambertian exit of T / pi against a medium that
-#: transmits two thirds of its green light unscattered, away from the camera); the path-traced slab
-#: transmits 1.88 x the multipole's T with the same sigma.
+#: transmits two thirds of its green light unscattered, away from the camera), and 2.32 x the volume
+#: path traced with the multipole's own sigma (optical depth 1.7, single-scattering albedo 0.52: too
+#: thin and too absorbing for diffusion); the path-traced slab transmits 1.88 x the multipole's total
+#: T with the same sigma, mostly unscattered.
 _QUICK_THRESHOLDS = (
     Threshold("thesis relmse_mean", max=1.2),
     Threshold("thesis flip_ldr_mean", max=0.65),
@@ -117,6 +134,7 @@ _QUICK_THRESHOLDS = (
     Threshold("projection relmse_mean", max=0.5),
     Threshold("projection luminance_ratio_median", min=0.9, max=1.35),
     Threshold("multipole luminance_ratio_median", min=2.0, max=3.4),
+    Threshold("multipole_same_medium luminance_ratio_median", min=1.7, max=3.0),
     Threshold("slab T_path/T_multipole", min=1.6, max=2.2),
 )
 
@@ -124,7 +142,9 @@ QUICK_LEAF_STUDY = LeafStudy(
     resolution=32, spp=2048,
     directions=((60.0, 30.0, "front"), (15.0, 200.0, "front"), (45.0, 120.0, "back"), (8.0, 300.0, "back")),
     slab_thickness_mm=(0.1, 0.17, 0.3), slab_spp=1 << 14, grid=128, thresholds=_QUICK_THRESHOLDS)
-FULL_LEAF_STUDY = LeafStudy(thresholds=_QUICK_THRESHOLDS)
+#: 64 x 64 texels (1.4 x 1.9 mm), 16 directions, 8192 spp: about 2 % noise per texel; about 30 minutes on
+#: the 2-core CPU box (two references per direction), a minute or two with cuda_ad_rgb on an H100
+FULL_LEAF_STUDY = LeafStudy(spp=8192, thresholds=_QUICK_THRESHOLDS)
 STUDIES = {"quick": QUICK_LEAF_STUDY, "full": FULL_LEAF_STUDY}
 
 
@@ -306,8 +326,7 @@ def _plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
 
 def _summary(rows: list[dict]) -> dict[str, float]:
     out: dict[str, float] = {}
-    for label, key in (("thesis", "hl2-510nm"), ("rgb", "hl2-rgb"), ("multipole", "multipole"),
-                       ("projection", "hl2-rgb-numpy"), ("lambertian", "lambertian")):
+    for key, label in SUMMARY_LABELS.items():
         for metric in ("relmse", "flip_ldr", "ciede2000_mean", "within_3pct"):
             vals = [r["scores"][key][metric] for r in rows]
             out[f"{label} {metric}_mean"] = float(np.mean(vals))
@@ -359,14 +378,22 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         t = time.perf_counter()
         images.update(_numpy_terms(textures, material, l, hl2))
         timings["numpy"] += time.perf_counter() - t
-        images["reference"] = ref
+        t = time.perf_counter()
+        ref_mp, var_mp = render_volume_leaf(textures, material, sun_direction=l, width=study.resolution,
+                                            height=study.resolution, spp=study.spp, camera=f"orthographic-{seen}",
+                                            estimator="boundary-nee", grid=study.grid, model="multipole",
+                                            seed=study.seed * 7919 + 1000 + k)
+        timings["reference"] += time.perf_counter() - t
+        images["reference"], images["reference-multipole"] = ref, ref_mp
+        variances = {"reference": var, "reference-multipole": var_mp}
         scores, maps = {}, {}
         for _, key, against in COMPARISONS:
-            scores[key], maps[key] = _score(images[against], images[key], var if against == "reference" else None,
-                                            study.spp - 1 if against == "reference" else None, interior)
+            name = score_key(key, against)
+            scores[name], maps[name] = _score(images[against], images[key], variances.get(against),
+                                              study.spp - 1 if against in variances else None, interior)
         s = exposure_scale(ref)
         files = {}
-        for key in ("reference", "hl2-510nm", "hl2-rgb", "multipole", "lambertian"):
+        for key in ("reference", "reference-multipole", "hl2-510nm", "hl2-rgb", "multipole", "lambertian"):
             files[key] = str(Path(_png(d / tag / f"{key}.png", tonemap(images[key], scale=s))).relative_to(out_dir))
         write_exr(d / tag / "reference.exr", ref)
         write_exr(d / tag / "reference_variance.exr", var, channels=("var.R", "var.G", "var.B"))

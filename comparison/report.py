@@ -147,19 +147,17 @@ relative error below the baseline's. Failures: {e('; '.join(aop['failures']) or 
 
 def _leaf_html(leaf: dict) -> str:
     """The leaf study (comparison.leaf_study): decomposition table, per-direction rows, plots, slab."""
-    from comparison.leaf_study import COMPARISONS
+    from comparison.leaf_study import COMPARISONS, SUMMARY_LABELS, score_key
 
     e = html.escape
     st = leaf["study"]
     status = "<span class=pass>pass</span>" if leaf["passed"] else "<span class=fail>FAIL</span>"
     m = leaf["metrics"]
-    labels = {"hl2-510nm": "thesis", "hl2-rgb": "rgb", "multipole": "multipole", "hl2-rgb-numpy": "projection",
-              "lambertian": "lambertian"}
     head = "".join(f"<th>{h}</th>" for h in ("comparison", "relMSE", "FLIP", "ΔE2000", "area within 3 %",
                                               "mean luminance ratio (median)"))
     drows = "".join(
         f"<tr><td>{e(name)}{'' if against == 'reference' else ' (against ' + e(against) + ')'}</td>"
-        + "".join(f"<td class=num>{_fmt(m.get(labels[key] + ' ' + k))}</td>"
+        + "".join(f"<td class=num>{_fmt(m.get(SUMMARY_LABELS[score_key(key, against)] + ' ' + k))}</td>"
                   for k in ("relmse_mean", "flip_ldr_mean", "ciede2000_mean_mean", "within_3pct_mean",
                             "luminance_ratio_median"))
         + "</tr>" for name, key, against in COMPARISONS)

@@ -9,7 +9,7 @@ import numpy as np
 
 
 def test_leaf_section_small(mitsuba_variant, tmp_path):
-    from comparison.leaf_study import COMPARISONS, QUICK_LEAF_STUDY, leaf_section
+    from comparison.leaf_study import COMPARISONS, QUICK_LEAF_STUDY, leaf_section, score_key
     from comparison.report import _leaf_html
 
     study = replace(QUICK_LEAF_STUDY, resolution=16, spp=128, grid=32,
@@ -18,7 +18,7 @@ def test_leaf_section_small(mitsuba_variant, tmp_path):
     sec = leaf_section(tmp_path, study=study)
     assert len(sec["rows"]) == 2
     for row in sec["rows"]:
-        assert set(row["scores"]) == {key for _, key, _ in COMPARISONS}
+        assert set(row["scores"]) == {score_key(key, against) for _, key, against in COMPARISONS}
         for sc in row["scores"].values():
             assert all(np.isfinite(sc[k]) for k in ("relmse", "flip_ldr", "ciede2000_mean", "luminance_ratio"))
             assert 0.0 <= sc["within_3pct"] <= 1.0
