@@ -40,13 +40,15 @@ The camera path is otherwise a plain volumetric path tracer: free-flight samplin
 channel-averaged pdf ``mean_c sigma_t,c exp(-sigma_t,c t)`` (spectral MIS with the balance heuristic,
 Miller et al. 2019 / ``volpathmis``; exact for chromatic ``sigma_t``), phase sampling, Mitsuba's
 ``sample`` of the faces' BSDFs, Russian roulette on the throughput after :data:`RR_DEPTH` vertices.
+It runs as a wavefront: all samples of a launch advance one vertex per step, and finished paths are
+dropped (compaction) when fewer than 60 % are alive.
 The medium is the one of :func:`reference.leaf.volume_leaf_medium` (its ``sigma_t``, albedo and
 ``g`` are passed in: the scene holds one leaf and nothing else that scatters).
 
 Measured on the same set-up as above: the per-sample relative standard deviation drops from 21 to
-about 1.5 (~200 x fewer samples for the same noise); the leaf-averaged radiance agrees with
-``volpath`` within their combined noise (``tests/test_leaf_paths.py``) and with the adding-doubling
-slab for a flat leaf.
+about 2 (~100 x fewer samples for the same noise) at about the same cost per sample (0.5-1 M
+samples/s on the 2-core CPU box); the leaf-averaged radiance agrees with ``volpath`` within their
+combined noise, for transmitted and for reflected light (``tests/test_leaf_paths.py``).
 
 Ray offsets
 -----------
@@ -93,6 +95,8 @@ RR_DEPTH = 4
 MAX_DEPTH = 256
 #: ray-origin offset relative to (1 + max |p_i|) (module docstring, "Ray offsets")
 OFFSET_REL = 4e-6
+#: compact the wavefront when fewer than this fraction of its paths are alive
+_COMPACT = 0.6
 #: lanes (camera samples) per wavefront launch
 _LANES = 1 << 20
 
@@ -200,9 +204,11 @@ def render_boundary_nee(scene, *, sun_direction, sun_irradiance: float, sigma_t,
         z0 = distance_mm if front else -distance_mm
         ray = mi.Ray3f(mi.Point3f(x, y, mi.Float(z0)), mi.Vector3f(0.0, 0.0, -1.0 if front else 1.0))
         beta = mi.Color3f(1.0)
-        L = mi.Color3f(0.0)
-        active = mi.Bool(True)
-        inside = mi.Bool(False)
+        L = dr.zeros(mi.Color3f, n)
+        L_total = dr.zeros(mi.Color3f, n)
+        lane = dr.arange(mi.UInt32, n)
+        active = dr.full(mi.Bool, True, n)
+        inside = dr.full(mi.Bool, False, n)
         for depth in range(depth_cap):
             si = scene.ray_intersect(ray, active)
             valid = si.is_valid()
@@ -273,9 +279,18 @@ def render_boundary_nee(scene, *, sun_direction, sun_irradiance: float, sigma_t,
                 beta[active & survive] *= 1.0 / dr.maximum(q, 1e-30)
                 active &= survive
             dr.eval(ray, beta, L, active, inside, rng)
-            if not dr.any(active):
+            alive = dr.count(active)
+            if alive == 0:
                 break
-        img = np.asarray(L, dtype=np.float64).T  # Dr.Jit gives (3, lanes)
+            if alive < _COMPACT * dr.width(active):  # wavefront compaction: drop finished paths
+                dr.scatter_add(L_total, L, lane)
+                keep = dr.compress(active)
+                ray, beta, inside, rng, lane = (dr.gather(type(v), v, keep) for v in (ray, beta, inside, rng, lane))
+                L = dr.zeros(mi.Color3f, dr.width(keep))
+                active = dr.full(mi.Bool, True, dr.width(keep))
+                dr.eval(ray, beta, inside, rng, lane, L)
+        dr.scatter_add(L_total, L, lane)
+        img = np.asarray(L_total, dtype=np.float64).T  # Dr.Jit gives (3, lanes)
         img = img.reshape(npix, k, 3)
         out += img.sum(axis=1)
         out2 += (img * img).sum(axis=1)
