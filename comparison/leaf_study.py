@@ -56,11 +56,9 @@ import numpy as np
 
 from comparison.suites import Threshold
 
-__all__ = ["score_key", "SUMMARY_LABELS", "LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section", "sun_vector", "VARIANTS",
-           "COMPARISONS"]
+__all__ = ["score_key", "SUMMARY_LABELS", "LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section",
+           "sun_vector", "COMPARISONS"]
 
-#: the images each direction gets
-VARIANTS = ("hl2-510nm", "hl2-rgb", "lambertian", "multipole", "hl2-rgb-numpy")
 #: (row name, test image, against) -- "reference" is the path tracer
 COMPARISONS = (
     ("thesis: HL2 510 nm + tint", "hl2-510nm", "reference"),
@@ -364,9 +362,11 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         if progress is not None:
             progress(f"leaf {tag}: reference", k, n_dir)
         t = time.perf_counter()
-        ref, var = render_volume_leaf(textures, material, sun_direction=l, width=study.resolution,
-                                      height=study.resolution, spp=study.spp, camera=f"orthographic-{seen}",
-                                      estimator="boundary-nee", grid=study.grid, seed=study.seed * 7919 + k)
+        (ref, var), (ref_mp, var_mp) = (
+            render_volume_leaf(textures, material, sun_direction=l, width=study.resolution, height=study.resolution,
+                               spp=study.spp, camera=f"orthographic-{seen}", estimator="boundary-nee", grid=study.grid,
+                               model=model, seed=study.seed * 7919 + 1000 * j + k)
+            for j, model in enumerate(("transport", "multipole")))
         timings["reference"] += time.perf_counter() - t
         t = time.perf_counter()
         images = {
@@ -378,12 +378,6 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         t = time.perf_counter()
         images.update(_numpy_terms(textures, material, l, hl2))
         timings["numpy"] += time.perf_counter() - t
-        t = time.perf_counter()
-        ref_mp, var_mp = render_volume_leaf(textures, material, sun_direction=l, width=study.resolution,
-                                            height=study.resolution, spp=study.spp, camera=f"orthographic-{seen}",
-                                            estimator="boundary-nee", grid=study.grid, model="multipole",
-                                            seed=study.seed * 7919 + 1000 + k)
-        timings["reference"] += time.perf_counter() - t
         images["reference"], images["reference-multipole"] = ref, ref_mp
         variances = {"reference": var, "reference-multipole": var_mp}
         scores, maps = {}, {}

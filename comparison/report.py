@@ -168,7 +168,7 @@ def _leaf_html(leaf: dict) -> str:
     for r in leaf["rows"]:
         sc = r["scores"]
         imgs = "".join(f"<figure><img class=px src='{e(r['images'][k])}'><figcaption>{e(k)}</figcaption></figure>"
-                       for k in ("reference", "hl2-510nm", "hl2-510nm_relerr", "hl2-510nm_flip", "multipole",
+                       for k in ("reference", "reference-multipole", "hl2-510nm", "hl2-510nm_relerr", "hl2-510nm_flip", "multipole",
                                  "multipole_relerr", "lambertian_relerr") if k in r["images"])
         nums = " · ".join(f"{e(k)}: relMSE {_fmt(v['relmse'])}, FLIP {_fmt(v['flip_ldr'])}, ΔE {_fmt(v['ciede2000_mean'])}, "
                           f"within 3 % {v['within_3pct']:.1%}, ratio {v['luminance_ratio']:.2f}"
