@@ -81,7 +81,7 @@ def validate(suite: str = typer.Option("quick", help="suite name"),
              variant: str = typer.Option(None, help="Mitsuba variant (default: detected)"),
              spp: int = typer.Option(None, help="override every experiment's samples per pixel"),
              resolution: int = typer.Option(None, help="override the image size (square, pixels)"),
-             only: str = typer.Option(None, help="run only the experiments whose name starts with this"),
+             only: str = typer.Option(None, help="run only the experiments (and sections: leaf, the leaf study) whose name starts with this"),
              quiet: bool = typer.Option(False, "--quiet", help="no progress output")) -> None:
     """Run a validation suite; write OUT/report.html, OUT/metrics.json and every image. Exits 1 on failure."""
     from comparison.suites import get_suite
