@@ -101,11 +101,15 @@ _LEAF_THRESHOLDS = (
 #: reach (measured on tree-dense-ci at 128x128, 256 spp, llvm_ad_rgb on the CPU box, with headroom):
 #: the shadow-mapped sun against ray-traced visibility, the AO against path-traced sky and
 #: inter-reflection, and the constant-ambient baseline (thesis Fig. 3.8) against the same reference.
-#: Measured (tree-dense-ci, 128x128, 256 spp): relMSE 0.008-0.011, PSNR 27-30 dB, SSIM 0.95-0.97,
-#: FLIP 0.036-0.072, CIEDE2000 1.0-2.0, coverage mismatch 0.023-0.039 (thin twigs under 2x2
-#: supersampling against the path tracer's area integral). The AO image is about 10 % darker than the
-#: reference inside the crown: the AO carries sky light only, the reference also the sunlight that
-#: leaves and bark scatter onward.
+#: Measured (tree-dense-ci, 128x128, 256 spp; textured oak bark with normal and parallax mapping, thesis
+#: leaves with Cook-Torrance on both sides, see _tree_experiments): relMSE 0.0076-0.0090, PSNR 26.7-29.5 dB,
+#: SSIM 0.948-0.950, FLIP 0.034-0.083, CIEDE2000 1.0-2.3, coverage mismatch 0.023-0.039 (thin twigs
+#: under 2x2 supersampling against the path tracer's area integral). (Before the bark textures and the
+#: specular leaves, with constant Lambert bark and Lambert leaves: relMSE 0.0081-0.0082, PSNR 27.3-29.7,
+#: SSIM 0.953-0.958, FLIP 0.034-0.072, CIEDE2000 1.0-2.0.) The bounds did not need to move. The AO image
+#: is about 10 % darker than the reference inside the crown: the AO carries sky light only, the reference
+#: also the sunlight that leaves and bark scatter onward; the real-time leaves reflect the sky
+#: diffusely only (their Cook-Torrance lobe sees the sun), the reference's also specularly.
 _TREE_THRESHOLDS = (
     Threshold("relmse", max=0.02),
     Threshold("psnr_ldr", min=24.0),
@@ -117,15 +121,27 @@ _TREE_THRESHOLDS = (
 
 
 def _tree_experiments(tree: str, camera: str, *, size: int = 128, spp: int = 256):
-    common = dict(spp=spp, passes=16, width=size, height=size, supersample=2)
+    # The leaves: the thesis leaf shader (normal mapping, Cook-Torrance on the front, back maps on the
+    # back) with its Lambertian-translucency switch (thesis Fig. 3.10), against the reference's "thesis"
+    # leaf model (back albedo on the back face, the same Cook-Torrance layer on the front, Lambertian
+    # transmission of the translucency map). Both sides then carry the specular term and transmit the
+    # same total (the translucency map), so what the experiment measures is the tree lighting (shadow
+    # map, AO, sky). The HL2 translucency is left to the leaf study: its 510 nm bake transmits
+    # pi c = 0.051 in green where the translucency map holds 0.107, which would otherwise count as
+    # tree-lighting error (measured on tree-near: HL2 510 nm relMSE 0.0096-0.0097, FLIP 0.084; HL2 rgb
+    # 0.0092, FLIP 0.083; the foundation's Lambert leaves against the Lambert reference 0.0083-0.0091,
+    # FLIP 0.071-0.084).
+    leaves = (("leaf_shader", "thesis"), ("translucency_model", "lambertian"))
+    common = dict(spp=spp, passes=16, width=size, height=size, supersample=2, reference=(("leaf_model", "thesis"),))
     stem = "tree" if tree == "tree-dense-ci" else tree
     return (
         Experiment(f"{stem}-{camera}", tree, camera, _TREE_THRESHOLDS,
-                   f"{tree} from the {camera} camera: shadow map + translucent AO + Preetham sky against "
-                   f"path-traced global illumination.", **common),
+                   f"{tree} from the {camera} camera: shadow map + translucent AO + Preetham sky, textured "
+                   f"bark (normal and parallax mapping), thesis leaves with Cook-Torrance, against "
+                   f"path-traced global illumination.", render=leaves, **common),
         Experiment(f"{stem}-{camera}-constant-ambient", tree, camera, _TREE_THRESHOLDS,
                    "The same view with a constant ambient term instead of the AO (thesis Fig. 3.8 baseline).",
-                   render=(("ao", False),), **common),
+                   render=leaves + (("ao", False),), **common),
     )
 
 

@@ -246,7 +246,7 @@ class SceneRenderer:
         import moderngl
 
         from realtime import leaf_shading
-        from scenes.leaf_material import LEAF_MATERIALS, leaf_material
+        from scenes.leaf_material import leaf_material, species_material
 
         opt = self.options
         if opt.translucency_model not in leaf_shading.TRANSLUCENCY_MODELS:
@@ -255,8 +255,7 @@ class SceneRenderer:
             raise CanopyError(f"hl2_mode '{opt.hl2_mode}': use '510nm' or 'rgb'")
         mat = opt.leaf_material
         if mat is None:
-            species = getattr(self.scene.leaf_textures, "species", "broadleaf")
-            mat = species if species in LEAF_MATERIALS else "broadleaf"
+            mat = species_material(getattr(self.scene.leaf_textures, "species", "broadleaf"))
         self.material = leaf_material(mat) if isinstance(mat, str) else mat
         maps = leaf_shading.hl2_maps(textures, self.material, opt.hl2_mode)
         ctx = self.ctx

@@ -4,8 +4,12 @@ The very same geometry (the :mod:`scenes.assets` meshes, instanced as on the rea
 camera, textures and lights:
 
 * leaves: one ``mi.Mesh`` per tree with a ``mask`` BSDF (opacity = the albedo alpha) around
-  ``canopy_leaf_diffuse`` (two-sided Lambertian reflection with the albedo map plus Lambertian
-  transmission with the translucency map; :mod:`reference.bsdfs.leaf_diffuse`);
+  ``canopy_leaf_diffuse`` (:mod:`reference.bsdfs.leaf_diffuse`), in one of two leaf models
+  (:func:`leaf_bsdf`): ``"lambert"``, two-sided Lambertian reflection with the albedo map plus
+  Lambertian transmission with the translucency map (the foundation's shader,
+  ``RenderOptions(leaf_shader="lambert")``), or ``"thesis"``, the same with the back albedo map on
+  the back face and a rough dielectric (Cook-Torrance) specular layer on the front (the thesis shader,
+  ``RenderOptions(leaf_shader="thesis")``);
 * branches: one ``mi.Mesh`` per tree, ``twosided`` around ``normalmap`` around ``diffuse``: the bark
   albedo map as the diffuse reflectance and the bark normal map as the shading normal, both tiled
   ``repeat`` times per uv unit as on the real-time side (:func:`bark_bsdf`); no parallax (see there);
@@ -29,7 +33,7 @@ from scenes.mesh import Mesh
 from scenes.scene import Scene
 from scenes.textures import LeafTextureSet, texture_set_for, uv_rows
 
-__all__ = ["mitsuba_scene_dict", "mitsuba_mesh", "leaf_bsdf", "bark_bsdf", "encode_normal_map"]
+__all__ = ["mitsuba_scene_dict", "mitsuba_mesh", "leaf_bsdf", "bark_bsdf", "encode_normal_map", "LEAF_MODELS"]
 
 
 def _bitmap(image: np.ndarray, *, repeat: int | None = None) -> dict:
@@ -79,18 +83,44 @@ def bark_bsdf(bark: BarkTextureSet, *, repeat: int = 1):
         "bsdf": {"type": "diffuse", "reflectance": _bitmap(bark.albedo, repeat=repeat)}}})
 
 
-def leaf_bsdf(textures: LeafTextureSet, *, translucency: bool = True):
-    """The leaf material: opacity mask around two-sided diffuse reflection + transmission."""
+LEAF_MODELS = ("lambert", "thesis")
+
+
+def leaf_bsdf(textures: LeafTextureSet, *, translucency: bool = True, model: str = "lambert", material=None):
+    """The leaf material: an opacity mask (the albedo alpha) around ``canopy_leaf_diffuse``.
+
+    ``model = "lambert"``: two-sided Lambertian reflection with the front albedo map on both faces plus
+    Lambertian transmission with the translucency map: the physics of ``leaf_lambert.frag.glsl``.
+
+    ``model = "thesis"``: the reference for ``leaf_hl2.frag.glsl`` (thesis sections 3.3 and 3.3.3): the
+    front albedo map on the front face and the back albedo map on the back face (the same front and
+    back reflectance as the real-time shader), Lambertian transmission with the translucency map, and
+    on the front a Cook-Torrance layer with the Beckmann roughness and ior of ``material`` (a
+    :class:`scenes.leaf_material.LeafMaterial`; the real-time shader's D, F and G, added to the diffuse
+    reflection without a (1 - F) factor, as the shader does). The transmission total is the
+    translucency map, exactly what the real-time leaf transmits with ``translucency_model =
+    "lambertian"`` (T/pi E |cos|, integrating to T). The HL2 map transmits its own total instead,
+    pi * c (times the 510 nm tint): for the bundled flat broadleaf pi c = 0.051 (510 nm bake) or
+    (0.037, 0.105, 0.004) (rgb bake) against a translucency-map mean of (0.050, 0.107, 0.017) --
+    comparing those two is the leaf study's business, not this reference's. The transmittance is the
+    front map for light from either side (one reciprocal transmittance; the bundled sets' back map is
+    the same). Neither model normal-maps the leaves (the reference leaf is flat)."""
     import mitsuba as mi
 
-    return mi.load_dict({
-        "type": "mask",
-        "opacity": _bitmap(textures.alpha),
-        "bsdf": {"type": "canopy_leaf_diffuse",
-                 "reflectance": _bitmap(textures.albedo[..., :3]),
-                 "transmittance": _bitmap(textures.translucency if translucency
-                                          else np.zeros_like(textures.translucency))},
-    })
+    if model not in LEAF_MODELS:
+        from scenes.errors import CanopyError
+
+        raise CanopyError(f"leaf model '{model}': use {' or '.join(repr(m) for m in LEAF_MODELS)}")
+    bsdf = {"type": "canopy_leaf_diffuse",
+            "reflectance": _bitmap(textures.albedo[..., :3]),
+            "transmittance": _bitmap(textures.translucency if translucency else np.zeros_like(textures.translucency))}
+    if model == "thesis":
+        from scenes.leaf_material import species_material
+
+        material = material or species_material("broadleaf")
+        bsdf.update(back_reflectance=_bitmap(np.asarray(textures.back_albedo)[..., :3]),
+                    alpha=float(material.roughness), int_ior=float(material.ior), ext_ior=1.0)
+    return mi.load_dict({"type": "mask", "opacity": _bitmap(textures.alpha), "bsdf": bsdf})
 
 
 def _projection(cam) -> dict:
@@ -158,15 +188,20 @@ def sky_emitters(scene: Scene) -> dict:
 
 def mitsuba_scene_dict(scene: Scene, *, camera: str | None = None, textures: LeafTextureSet | None = None,
                        max_depth: int = 8, translucency: bool = True, sky: bool = True,
-                       bark_textures: BarkTextureSet | None = None) -> dict:
+                       bark_textures: BarkTextureSet | None = None, leaf_model: str = "lambert") -> dict:
     """The Mitsuba scene. ``max_depth = 2`` gives direct lighting only; ``sky = False`` drops the sky;
-    ``textures`` / ``bark_textures`` replace the scene's leaf / bark texture sets."""
+    ``textures`` / ``bark_textures`` replace the scene's leaf / bark texture sets; ``leaf_model``:
+    :func:`leaf_bsdf`'s ``"lambert"`` or ``"thesis"`` (the material of the scene's leaf species,
+    :func:`scenes.leaf_material.species_material`)."""
     import mitsuba as mi
 
     cam = scene.camera(camera)
     textures = textures or texture_set_for(scene.leaf_textures, scene.base_dir)
     sun = scene.sun.unit_direction()
-    leaf_material = leaf_bsdf(textures, translucency=translucency)
+    from scenes.leaf_material import species_material
+
+    leaf_material = leaf_bsdf(textures, translucency=translucency, model=leaf_model,
+                              material=species_material(scene.leaf_textures.species))
     bark_material = None  # built for the first tree with branches
     d: dict = {
         "type": "scene",

@@ -78,7 +78,7 @@ import numpy as np
 
 from scenes.errors import CanopyError
 
-__all__ = ["LeafMaterial", "LEAF_MATERIALS", "MATERIAL_SPECIES", "leaf_material"]
+__all__ = ["LeafMaterial", "LEAF_MATERIALS", "MATERIAL_SPECIES", "leaf_material", "species_material"]
 
 
 @dataclass(frozen=True)
@@ -166,3 +166,10 @@ def leaf_material(species: str) -> LeafMaterial:
         return LEAF_MATERIALS[species]
     except KeyError:
         raise CanopyError(f"no leaf material for species '{species}'; known: {', '.join(MATERIAL_SPECIES)}") from None
+
+
+def species_material(species: str) -> LeafMaterial:
+    """The material of a leaf texture species (:data:`scenes.textures.LEAF_SPECIES`): its own where
+    :data:`LEAF_MATERIALS` has one, else broadleaf's. The real-time thesis shader and the reference's
+    specular leaf both take their roughness and ior from here, so they always agree."""
+    return LEAF_MATERIALS.get(species, LEAF_MATERIALS["broadleaf"])

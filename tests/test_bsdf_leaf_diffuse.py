@@ -1,7 +1,9 @@
 """Tests of the ``canopy_leaf_diffuse`` Mitsuba BSDF (reference/bsdfs/leaf_diffuse.py).
 
 Every check compares against an independent closed form of the two-sided Lambertian
-reflection + translucency model (f = R/pi same side, T/pi opposite sides), never against an
+reflection + translucency model (f = R/pi same side, T/pi opposite sides), or, for the front
+specular layer (section 7), against the real-time shader's NumPy Cook-Torrance
+(:func:`realtime.leaf_shading.cook_torrance_radiance`) and its quadrature, never against an
 earlier output of the plugin. Random numbers come from NumPy, not from Mitsuba's samplers.
 Each test runs on ``llvm_ad_rgb`` (vectorised) and ``scalar_rgb`` (one Python call per sample,
 so it uses fewer samples).
@@ -343,14 +345,14 @@ RGB_TO_XYZ = np.array([[0.412453, 0.357580, 0.180423],
                        [0.019334, 0.119193, 0.950227]])
 
 
-def _render(bsdf_dict, emitters, cam_origin, res, spp, rect_scale=1.0, moments=False):
+def _render(bsdf_dict, emitters, cam_origin, res, spp, rect_scale=1.0, moments=False, fov=40.0):
     integrator = {"type": "path", "max_depth": 8}
     if moments:
         integrator = {"type": "moment", "nested": integrator}
     scene = {
         "type": "scene",
         "integrator": integrator,
-        "sensor": {"type": "perspective", "fov": 40,
+        "sensor": {"type": "perspective", "fov": fov,
                    "to_world": mi.ScalarTransform4f().look_at(origin=list(cam_origin), target=[0, 0, 0],
                                                               up=[0, 1, 0]),
                    "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
@@ -446,3 +448,207 @@ def test_register_plugins_idempotent(variant):
     assert register_plugins() == variant
     assert variant in registered_variants()
     assert mi.load_dict({"type": "canopy_leaf_diffuse"}) is not None
+
+
+# -- 7. the front specular layer (Cook-Torrance, as the thesis leaf shader) -------------------------------
+
+ALPHA, IOR = 0.25, 1.48
+
+
+def _leaf_spec(r, t, alpha=ALPHA, ior=IOR, back=None):
+    d = {"type": "canopy_leaf_diffuse", "reflectance": {"type": "rgb", "value": list(map(float, r))},
+         "transmittance": {"type": "rgb", "value": list(map(float, t))}, "alpha": float(alpha), "int_ior": float(ior)}
+    if back is not None:
+        d["back_reflectance"] = {"type": "rgb", "value": list(map(float, back))}
+    return d
+
+
+def _ct(wi, wo, alpha=ALPHA, ior=IOR):
+    """f_s |cos_o| from the real-time shader's NumPy twin: D F G / (4 n.v), v = wi (towards the eye)."""
+    from realtime.leaf_shading import cook_torrance_radiance
+
+    wo = np.atleast_2d(wo)
+    wi = np.broadcast_to(wi, wo.shape)
+    return cook_torrance_radiance(np.broadcast_to([0.0, 0.0, 1.0], wo.shape), wi, wo, alpha, ior)
+
+
+_QUAD = None
+
+
+def _specular_albedo(theta_deg, alpha=ALPHA, ior=IOR):
+    """A_s(theta) = int f_s cos_o d omega_o by midpoint quadrature of the NumPy Cook-Torrance."""
+    global _QUAD
+    if _QUAD is None:
+        n_th, n_ph = 720, 360
+        th = (np.arange(n_th) + 0.5) * (np.pi / 2) / n_th
+        ph = (np.arange(n_ph) + 0.5) * 2 * np.pi / n_ph
+        TH, PH = np.meshgrid(th, ph, indexing="ij")
+        dirs = np.stack([np.sin(TH) * np.cos(PH), np.sin(TH) * np.sin(PH), np.cos(TH)], -1).reshape(-1, 3)
+        _QUAD = dirs, (np.sin(TH) * (np.pi / 2 / n_th) * (2 * np.pi / n_ph)).reshape(-1)
+    dirs, w = _QUAD
+    return float(np.sum(_ct(_dir(theta_deg, 0.0), dirs, alpha, ior) * w))
+
+
+SPEC_PAIRS = [(_dir(30, 0), _dir(30, 180)),      # mirror pair: the highlight
+              (_dir(30, 0), _dir(40, 170)),      # near the mirror direction
+              (_dir(60, 20), _dir(55, 210)),
+              (_dir(75, 0), _dir(80, 180)),      # grazing: Fresnel and masking matter
+              (_dir(10, 0), _dir(70, 90)),       # far from the highlight
+              (_dir(0, 0), _dir(0, 0))]          # normal incidence, retro-reflection
+
+
+def test_specular_lobe_is_the_realtime_cook_torrance(variant):
+    """With R = T = 0 the BSDF is the specular lobe alone: eval = D F G / (4 cos_i), the real-time
+    shader's term (the NumPy twin of cook_torrance.glsl), at every pair; nothing on the back side, and
+    with R, T the diffuse terms add on top, unscaled by the Fresnel (as in the real-time shader)."""
+    spec = mi.load_dict(_leaf_spec((0, 0, 0), (0, 0, 0)))
+    both = mi.load_dict(_leaf_spec((0.3, 0.2, 0.1), (0.1, 0.2, 0.05)))
+    for wi, wo in SPEC_PAIRS:
+        expect = _ct(wi, wo)[0]
+        assert expect > 0
+        value, _ = eval_pdf(spec, wi, wo[None, :])
+        np.testing.assert_allclose(value[0], np.full(3, expect), rtol=2e-4)
+        value, _ = eval_pdf(both, wi, wo[None, :])
+        np.testing.assert_allclose(value[0], expect + np.array([0.3, 0.2, 0.1]) / np.pi * wo[2], rtol=2e-4)
+        # the back side reflects diffusely only; transmission has no specular part
+        for a, b in ((-wi, -wo), (wi, -wo), (-wi, wo)):
+            value, _ = eval_pdf(spec, a, b[None, :])
+            np.testing.assert_allclose(value[0], 0.0, atol=1e-7)
+
+
+def test_specular_reciprocity_and_flags(variant):
+    rng = np.random.default_rng(11)
+    bsdf = mi.load_dict(_leaf_spec((0.35, 0.5, 0.2), (0.2, 0.1, 0.3)))
+    n = _n(400, 60)
+    a, b = _uniform_sphere(rng, n), _uniform_sphere(rng, n)
+    a[:, 2], b[:, 2] = np.abs(a[:, 2]), np.abs(b[:, 2])          # both on the front: the specular lobe
+    b[n // 2:] *= -1                                             # second half: transmission pairs
+    fab = np.array([eval_pdf(bsdf, a[i], b[i:i + 1])[0][0] for i in range(n)]) / np.abs(b[:, 2:3])
+    fba = np.array([eval_pdf(bsdf, b[i], a[i:i + 1])[0][0] for i in range(n)]) / np.abs(a[:, 2:3])
+    np.testing.assert_allclose(fab, fba, rtol=2e-4, atol=1e-6)
+    assert bsdf.component_count() == 3
+    assert mi.has_flag(bsdf.flags(2), mi.BSDFFlags.GlossyReflection)
+    assert mi.has_flag(bsdf.flags(), mi.BSDFFlags.GlossyReflection)
+    assert not mi.has_flag(mi.load_dict(_leaf_spec((0.3,) * 3, (0.2,) * 3, ior=1.0)).flags(), mi.BSDFFlags.GlossyReflection)
+
+
+@pytest.mark.parametrize("theta", [0.0, 40.0, 70.0, 85.0])
+def test_specular_energy_from_sampling_and_quadrature(variant, theta):
+    """Directional albedo for light from the front: R + T + A_s(theta), A_s from the NumPy quadrature;
+    the transmitted part is T alone; from the back: R_b + T (no specular layer there)."""
+    rng = np.random.default_rng(12)
+    r, t, rb = np.array([0.3, 0.2, 0.1]), np.array([0.15, 0.3, 0.05]), np.array([0.4, 0.35, 0.2])
+    bsdf = mi.load_dict(_leaf_spec(r, t, back=rb))
+    a_s = _specular_albedo(theta)
+    n = _n(60000, 1500)
+    for wi, total, trans in ((_dir(theta, 0.0), r + t + a_s, t), (-_dir(theta, 0.0), rb + t, t)):
+        wo, pdf, w, st, sc = sample(bsdf, wi, rng.random(n), rng.random((n, 2)))
+        through = (wo[:, 2] * wi[2] < 0)[:, None]
+        for part, expect in ((w, total), (w * through, trans)):
+            est, se = part.mean(axis=0), part.std(axis=0) / np.sqrt(n)
+            assert np.all(np.abs(est - expect) <= 5 * se + 2e-3), (theta, wi, est, expect, se)
+        ok = pdf > 0
+        v, p = eval_pdf(bsdf, wi, wo[ok])
+        np.testing.assert_allclose(p, pdf[ok], rtol=5e-4, atol=1e-7)     # sampled pdf == eval_pdf's
+        np.testing.assert_allclose(w[ok], v / p[:, None], rtol=5e-4, atol=1e-6)
+        if wi[2] > 0:
+            assert np.any(sc[ok] == 2) and np.all(wo[ok & (sc == 2), 2] > 0)     # valid glossy samples: front
+        else:
+            assert not np.any(sc == 2)
+
+
+def test_specular_albedo_by_eval_quadrature(variant):
+    """The plugin's own eval, integrated over the sphere, gives R + T + A_s (independent of its sampler)."""
+    r, t = np.array([0.3, 0.2, 0.1]), np.array([0.15, 0.3, 0.05])
+    bsdf = mi.load_dict(_leaf_spec(r, t))
+    n_th, n_ph = _n(720, 120), _n(180, 24)
+    th = (np.arange(n_th) + 0.5) * np.pi / n_th
+    ph = (np.arange(n_ph) + 0.5) * 2 * np.pi / n_ph
+    TH, PH = np.meshgrid(th, ph, indexing="ij")
+    wo = np.stack([np.sin(TH) * np.cos(PH), np.sin(TH) * np.sin(PH), np.cos(TH)], -1).reshape(-1, 3)
+    d_omega = (np.sin(TH) * (np.pi / n_th) * (2 * np.pi / n_ph)).reshape(-1)
+    for theta in (20.0, 65.0):
+        value, pdf = eval_pdf(bsdf, _dir(theta, 0.0), wo)
+        expect = r + t + _specular_albedo(theta)
+        np.testing.assert_allclose((value * d_omega[:, None]).sum(axis=0), expect, rtol=_n(3e-3, 3e-2))
+        # the mixture pdf integrates to one, less the Beckmann normals that reflect below the leaf
+        assert 0.97 < float(np.sum(pdf * d_omega)) <= 1.0 + _n(2e-3, 2e-2)
+
+
+def test_energy_is_conserved_for_the_bundled_leaves():
+    """max over incidence of A_s (each species' roughness and ior) plus the largest R + T of any texel of
+    the bundled texture sets (front maps: the specular side) stays below 1; the back side has no
+    specular layer and R_b + T < 1."""
+    from scenes.leaf_material import LEAF_MATERIALS
+    from scenes.textures import generate_leaf_textures
+
+    for species, mat in LEAF_MATERIALS.items():
+        a_max = max(_specular_albedo(th, mat.roughness, mat.ior) for th in (0, 60, 80, 85, 88, 89.5))
+        tex = generate_leaf_textures(species=species, resolution=256)
+        leaf = tex.alpha >= 0.5
+        front = (tex.albedo[..., :3] + tex.translucency)[leaf].max()
+        back = (np.asarray(tex.back_albedo)[..., :3] + tex.back_translucency)[leaf].max()
+        assert front + a_max < 1.0 and back < 1.0, (species, a_max, front, back)
+
+
+def test_glossy_component_alone(variant):
+    """A context restricted to component 2 samples and evaluates only the specular lobe."""
+    rng = np.random.default_rng(13)
+    bsdf = mi.load_dict(_leaf_spec((0.3, 0.2, 0.1), (0.15, 0.3, 0.05)))
+    ctx = mi.BSDFContext(mi.TransportMode.Radiance, mi.BSDFFlags.All, 2)
+    wi = _dir(35, 10)
+    n = _n(4000, 300)
+    wo, pdf, w, st, sc = sample(bsdf, wi, rng.random(n), rng.random((n, 2)), ctx)
+    ok = pdf > 0
+    assert ok.mean() > 0.9 and np.all(sc[ok] == 2) and np.all(wo[ok, 2] > 0)
+    np.testing.assert_allclose(w[ok], np.repeat(_ct(wi, wo[ok])[:, None] / pdf[ok, None], 3, axis=1), rtol=5e-4)
+    assert abs(w.mean(axis=0)[1] - _specular_albedo(35)) < 5 * w[:, 1].std() / np.sqrt(n) + 1e-3
+    value, _ = eval_pdf(bsdf, wi, np.array([_dir(35, 190), -_dir(35, 190)]), ctx)
+    np.testing.assert_allclose(value[0], _ct(wi, _dir(35, 190))[0], rtol=2e-4)
+    np.testing.assert_allclose(value[1], 0.0, atol=0)
+
+
+@pytest.mark.parametrize("wi_index", [1, 2])
+def test_chi2_sampling_matches_pdf_with_specular(wi_index):
+    """Mitsuba's chi^2 test on the mixture of glossy, diffuse reflection and transmission (llvm only)."""
+    if "llvm_ad_rgb" not in mi.variants():
+        pytest.skip("llvm_ad_rgb not compiled in")
+    mi.set_variant("llvm_ad_rgb")
+    from reference.bsdfs import register_plugins
+
+    register_plugins()
+    from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
+
+    sample_func, pdf_func = BSDFAdapter("canopy_leaf_diffuse", _leaf_spec((0.2, 0.1, 0.15), (0.05, 0.2, 0.1), alpha=0.2),
+                                        wi=mi.Vector3f(*map(float, INCIDENT[wi_index])))
+    chi2 = ChiSquareTest(domain=SphericalDomain(), sample_func=sample_func, pdf_func=pdf_func,
+                         sample_dim=3, sample_count=400_000, res=41, ires=8)
+    assert chi2.run(), chi2.messages
+
+
+def test_specular_leaf_in_a_constant_sky(variant):
+    """Seen from the front at theta in a constant sky of radiance 1 (a far, narrow camera: one view
+    direction), the leaf's radiance is R + T + A_s(theta), within its Monte Carlo noise; from the back
+    it is R_b + T."""
+    r, t, rb = np.array([0.3, 0.25, 0.2]), np.array([0.2, 0.25, 0.3]), np.array([0.4, 0.3, 0.25])
+    theta = 55.0
+    res, spp = _n(8, 4), _n(256, 64)
+    for sign, expect in ((1.0, r + t + _specular_albedo(theta)), (-1.0, rb + t)):
+        origin = 40.0 * sign * _dir(theta, 0.0)
+        img = _render(_leaf_spec(r, t, back=rb), _sky(1.0), tuple(origin), res, spp, rect_scale=4.0, moments=True,
+                      fov=0.5)
+        assert _check_against_noise(img, spp, expect) == 0.0
+
+
+def test_specular_highlight_under_the_sun(variant):
+    """A directional sun and a far camera near its mirror direction: the lit front shows
+    R E cos/pi + E D F G / (4 cos_v) (the real-time shader's sum), exactly."""
+    r, t = np.array([0.2, 0.3, 0.1]), np.array([0.1, 0.2, 0.05])
+    irradiance = np.array([2.0, 3.0, 1.5])
+    l = _dir(35, 0.0)
+    for view in (_dir(35, 180.0), _dir(45, 170.0), _dir(20, 90.0)):
+        emitters = {"sun": {"type": "directional", "direction": list(map(float, -l)),
+                            "irradiance": {"type": "rgb", "value": list(map(float, irradiance))}}}
+        img = _render(_leaf_spec(r, t), emitters, tuple(40.0 * view), _n(4, 2), _n(4, 1), rect_scale=4.0, fov=0.02)
+        expect = irradiance * (r / np.pi * l[2] + _ct(view, l)[0])
+        np.testing.assert_allclose(img, np.broadcast_to(expect, img.shape), rtol=1e-3)

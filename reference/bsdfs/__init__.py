@@ -6,8 +6,11 @@ the *currently set* variant (Mitsuba keeps one plugin registry per variant), onc
 Plugins:
 
 - ``canopy_leaf_diffuse`` (:mod:`reference.bsdfs.leaf_diffuse`): two-sided Lambertian reflection
-  plus Lambertian transmission (Kusternig 2009, s. 3.3). Parameters ``reflectance`` (default 0.5)
-  and ``transmittance`` (default 0.0), linear-RGB textures.
+  plus Lambertian transmission (Kusternig 2009, s. 3.3), optionally with a Cook-Torrance (Beckmann,
+  dielectric Fresnel, V-cavity masking) specular layer on the front (s. 3.3.3). Parameters
+  ``reflectance`` (default 0.5), ``back_reflectance`` (default: ``reflectance``) and ``transmittance``
+  (default 0.0), linear-RGB textures; ``alpha`` (Beckmann RMS slope, default 0.3), ``int_ior`` and
+  ``ext_ior`` (default 1.0 each: no specular layer).
 """
 
 from __future__ import annotations
