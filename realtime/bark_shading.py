@@ -112,6 +112,7 @@ def shade_bark(*, normal, tangent, world, uv, camera_pos, sun_dir, sun_irradianc
         nt = f64(normal_map(st))
         n = _unit(nt[:, 0:1] * T + nt[:, 1:2] * B + nt[:, 2:3] * N)
     facing = (_dot(N, l) > 0.0).astype(np.float64)
-    E_sun = np.asarray(sun_irradiance, np.float64)[None, :] * (facing * np.broadcast_to(f64(visibility), facing.shape))[:, None]
+    vis = facing * np.broadcast_to(f64(visibility), facing.shape)
+    E_sun = np.asarray(sun_irradiance, np.float64)[None, :] * vis[:, None]
     E_sky = sky_irradiance(n, sky_model, sky_radiance) * np.broadcast_to(f64(ao), N.shape)
     return R / np.pi * (E_sun * np.maximum(_dot(n, l), 0.0)[:, None] + E_sky)

@@ -38,6 +38,8 @@ def build(name: str = _NAME) -> None:
     scene = get_scene(name)
     info = scene_info(scene)
     texture_set_for(scene.leaf_textures, scene.base_dir)
+    if info["branches"]:
+        scene.bark_texture_set()
     typer.echo(f"{scene.name}: {info['triangles']} triangles, {info['vertices']} vertices, {info['leaves']} leaves, "
                f"{info['branches']} branches {info['branches_per_level']}, {info['instances']} instance(s) "
                f"in {time.perf_counter() - t0:.2f} s")
@@ -74,16 +76,19 @@ def show(name: str = _NAME) -> None:
 def export(name: str = _NAME,
            obj: Path = typer.Option(None, "--obj", help="write the scene's first tree as OBJ (groups branches, leaves)"),
            toml: Path = typer.Option(None, "--toml", help="write the scene description here"),
-           textures: Path = typer.Option(None, "--textures", help="write the leaf texture set (EXR + PNG previews) here")) -> None:
-    """Export a scene's tree geometry, description and/or leaf texture set."""
+           textures: Path = typer.Option(None, "--textures", help="write the leaf texture set (EXR + PNG previews) here"),
+           bark: Path = typer.Option(None, "--bark-textures", help="write the bark texture set (EXR + PNG previews) here")
+           ) -> None:
+    """Export a scene's tree geometry, description, leaf and/or bark texture set."""
     from scenes.assets import scene_assets
     from scenes.catalogue import get_scene
     from scenes.errors import CanopyError
     from scenes.scene import save_scene
     from scenes.textures import save_leaf_textures, texture_set_for
 
-    if obj is None and toml is None and textures is None:
-        raise CanopyError("scene export: nothing to do; pass --obj PATH, --toml PATH and/or --textures DIR")
+    if obj is None and toml is None and textures is None and bark is None:
+        raise CanopyError("scene export: nothing to do; pass --obj PATH, --toml PATH, --textures DIR and/or "
+                          "--bark-textures DIR")
     scene = get_scene(name)
     if obj is not None:
         from scenes.obj import write_obj
@@ -94,3 +99,7 @@ def export(name: str = _NAME,
         typer.echo(f"wrote {save_scene(scene, toml)}")
     if textures is not None:
         typer.echo(f"wrote {save_leaf_textures(texture_set_for(scene.leaf_textures, scene.base_dir), textures)}")
+    if bark is not None:
+        from scenes.bark import save_bark_textures
+
+        typer.echo(f"wrote {save_bark_textures(scene.bark_texture_set(), bark)}")

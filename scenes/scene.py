@@ -350,7 +350,8 @@ class Scene:
         if self.bark_albedo is not None:
             a = np.asarray(self.bark_albedo, np.float64)
             if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a >= 1):
-                raise CanopyError(f"scene '{self.name}': bark_albedo = {self.bark_albedo}; three reflectances in [0, 1)")
+                raise CanopyError(f"scene '{self.name}': bark_albedo = {self.bark_albedo}; "
+                                  f"three reflectances in [0, 1)")
         return self
 
 

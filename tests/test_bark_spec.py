@@ -109,3 +109,48 @@ def test_computed_tangents_of_a_mirrored_quad():
         tg = compute_tangents(Mesh(positions=p, normals=n, uvs=uv, indices=tri))
         np.testing.assert_allclose(tg[:, :3], np.tile(t, (4, 1)), atol=1e-6)
         assert np.all(tg[:, 3] == w)
+
+
+def test_export_bark_textures_and_use_them_from_a_folder(tmp_path):
+    """``canopy scene export --bark-textures DIR --toml`` then a scene that reads the folder: the same maps."""
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-m", "comparison.cli", "scene", "export", "tree-dense-ci", "--bark-textures",
+                          str(tmp_path / "bark"), "--toml", str(tmp_path / "s.toml")],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    text = (tmp_path / "s.toml").read_text().replace("procedural = true\nspecies = \"oak\"",
+                                                      "procedural = false\nspecies = \"oak\"\ndirectory = \"bark\"")
+    assert 'directory = "bark"' in text
+    (tmp_path / "s.toml").write_text(text)
+    scene = load_scene(tmp_path / "s.toml")
+    np.testing.assert_allclose(scene.bark_texture_set().albedo, get_scene("tree-dense-ci").bark_texture_set().albedo,
+                               rtol=1e-6)
+
+
+def test_obj_tree_gets_tangents_and_renders_like_the_generated_one(tmp_path):
+    """An OBJ import carries no tangents; the renderer derives them from the uvs, so the parallax-mapped
+    bark of the imported tree matches the generated tree's (analytic tangents) closely."""
+    from dataclasses import replace
+
+    from realtime.forward import RenderOptions, render_scene
+    from scenes.assets import load_tree
+    from scenes.obj import write_obj
+    from scenes.scene import TreeInstance
+    from tests.helpers import uniform_textures
+
+    tree = load_tree("tree-dense-ci")
+    write_obj(tmp_path / "mine.obj", tree.branches, tree.leaves)
+    scenes = []
+    for ref in ("tree-dense-ci", str(tmp_path / "mine.obj")):
+        scene = get_scene("tree-dense-ci")
+        scene.trees = [TreeInstance(tree=ref)]
+        scene.cameras["near"] = replace(scene.camera("near"), width=64, height=64)
+        scenes.append(scene)
+    opts = RenderOptions(supersample=1, ao=False, draw_leaves=False)
+    a, b = (render_scene(s, camera="near", textures=uniform_textures(), options=opts) for s in scenes)
+    m = (a[..., 3] == 1.0) & (b[..., 3] == 1.0)
+    assert m.sum() > 100 and np.all(np.isfinite(b))
+    rel = np.abs(a[m][:, :3] - b[m][:, :3]).mean() / a[m][:, :3].mean()
+    assert rel < 0.02, rel

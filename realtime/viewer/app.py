@@ -556,6 +556,11 @@ class Viewer:
             if hit:
                 o.shading = modes[i]
                 rebuild = True
+        if hasattr(o, "bark_shader"):   # a uniform of bark.frag.glsl: takes effect at the next frame
+            modes = ["parallax", "normal", "lambert"]
+            hit, i = imgui.combo("bark", modes.index(o.bark_shader) if o.bark_shader in modes else 0, modes)
+            if hit:
+                o.bark_shader = modes[i]
         if rebuild:
             self._build_pipeline(force=True)
 
