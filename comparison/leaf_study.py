@@ -136,13 +136,20 @@ _QUICK_THRESHOLDS = (
     Threshold("slab T_path/T_multipole", min=1.6, max=2.2),
 )
 
+#: The full study adds normal and 5-10 degree grazing suns. Measured (CPU box, llvm_ad_rgb, 64x64 texels,
+#: 8192 spp, 16 directions, 2026-12-13): thesis relMSE 0.67, FLIP 0.50, luminance ratio 1.49; HL2
+#: projection relMSE 0.61 (3.6-5.3 at 5 degrees: the three lobes cannot follow the grazing falloff),
+#: ratio 1.01; multipole ratio 2.50, same medium 2.07; slab 1.87. Only the projection's bound differs.
+_FULL_THRESHOLDS = tuple(Threshold("projection relmse_mean", max=1.5) if t.metric == "projection relmse_mean" else t
+                         for t in _QUICK_THRESHOLDS)
+
 QUICK_LEAF_STUDY = LeafStudy(
     resolution=32, spp=2048,
     directions=((60.0, 30.0, "front"), (15.0, 200.0, "front"), (45.0, 120.0, "back"), (8.0, 300.0, "back")),
     slab_thickness_mm=(0.1, 0.17, 0.3), slab_spp=1 << 14, grid=128, thresholds=_QUICK_THRESHOLDS)
 #: 64 x 64 texels (1.4 x 1.9 mm), 16 directions, 8192 spp: about 2 % noise per texel; about 30 minutes on
 #: the 2-core CPU box (two references per direction), a minute or two with cuda_ad_rgb on an H100
-FULL_LEAF_STUDY = LeafStudy(spp=8192, thresholds=_QUICK_THRESHOLDS)
+FULL_LEAF_STUDY = LeafStudy(spp=8192, thresholds=_FULL_THRESHOLDS)
 STUDIES = {"quick": QUICK_LEAF_STUDY, "full": FULL_LEAF_STUDY}
 
 
@@ -242,11 +249,15 @@ def _slab_table(study: LeafStudy, progress) -> dict:
         mat = leaf_material(sp)
         sa, ss = (float(np.atleast_1d(v)[1]) for v in mat.coefficients("rgb", model="multipole"))
         R_mp, T_mp = (float(v) for v in multipole_rt_total(sa, ss, d, mat.ior, mat.g))
+        # the model's real source sits one transport length deep: a thinner slab puts it beyond the
+        # far face, and T_d turns meaningless (negative)
+        valid = d > 1.0 / (sa + ss * (1.0 - mat.g))
         pt = slab_rt(sa, ss, d, mat.ior, mat.g, spp=study.slab_spp, seed=11 + k)
         rows.append({"species": sp, "kind": kind, "thickness_mm": d, "sigma_a": sa, "sigma_s": ss,
                      "R_multipole": R_mp, "T_multipole": T_mp, "R_path": pt.R, "T_path": pt.T,
-                     "R_path_err": pt.R_err, "T_path_err": pt.T_err,
-                     "T_ratio": pt.T / max(T_mp, 1e-30), "R_ratio": pt.R / max(R_mp, 1e-30)})
+                     "R_path_err": pt.R_err, "T_path_err": pt.T_err, "multipole_valid": bool(valid),
+                     "T_ratio": pt.T / T_mp if valid else float("nan"),
+                     "R_ratio": pt.R / R_mp if valid else float("nan")})
         if progress is not None:
             progress(f"slab {sp} d = {d:.2f} mm", k + 1, len(jobs))
     return {"rows": rows, "channel": "G", "model": "multipole-fitted sigma"}
@@ -297,7 +308,7 @@ def _plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
     plt.close(fig)
     files["error_vs_elevation"] = "error_vs_elevation.png"
 
-    sweep = [r for r in slab["rows"] if r["kind"] == "sweep"]
+    sweep = [r for r in slab["rows"] if r["kind"] == "sweep" and r["multipole_valid"]]
     if sweep:
         fig, ax = plt.subplots(figsize=(5, 3.6))
         d = [r["thickness_mm"] for r in sweep]

@@ -183,7 +183,8 @@ def _leaf_html(leaf: dict) -> str:
         f"<tr><td>{e(r['species'])}</td><td>{e(r['kind'])}</td><td class=num>{r['thickness_mm']:.2f}</td>"
         f"<td class=num>{r['R_multipole']:.4f}</td><td class=num>{r['R_path']:.4f} ± {r['R_path_err']:.4f}</td>"
         f"<td class=num>{r['T_multipole']:.4f}</td><td class=num>{r['T_path']:.4f} ± {r['T_path_err']:.4f}</td>"
-        f"<td class=num>{r['T_ratio']:.2f}</td></tr>" for r in leaf["slab"]["rows"])
+        + (f"<td class=num>{r['T_ratio']:.2f}</td></tr>" if r.get("multipole_valid", True)
+           else "<td>outside the model: d &lt; 1/σt'</td></tr>") for r in leaf["slab"]["rows"])
     return f"""<div class=exp id=leaf><h2>leaf: the HL2 leaf against the path-traced volume leaf — {status}</h2>
 <p>{e(st['species'])} leaf (seed {st['seed']}), {st['resolution']}x{st['resolution']} texels of
 {st['texel_mm'][0]:.2f} x {st['texel_mm'][1]:.2f} mm, one texel per pixel, orthographic camera on the unlit side, sun of unit

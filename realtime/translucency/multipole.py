@@ -67,7 +67,9 @@ Boundary quantities
 :func:`multipole_rt_total` adds the surfaces at normal incidence for comparison with a measurement
 or a path tracer: ``R = F(0) + (1 - F(0)) R_d``, ``T = (1 - F(0)) T_d`` with the dielectric Fresnel
 reflectance ``F(0) = ((eta - 1)/(eta + 1))^2`` (ballistic light is part of the diffusion source in
-this model, as in Donner & Jensen). The diffusion approximation is accurate for alpha' close to 1
+this model, as in Donner & Jensen). The model needs ``d > l = 1 / sigma_t'``: a thinner slab puts
+the real source beyond the far face and ``T_d`` turns negative (the leaf study marks such rows; the
+bundled leaves' thinnest texels, 0.13-0.15 mm, lie above ``l`` <= 0.113 mm in every channel). The diffusion approximation is accurate for alpha' close to 1
 and slabs many transport lengths thick; for strongly absorbing channels (red/blue in leaves) it is
 a model, not a solution of the transport equation (compare :func:`reference.slab.slab_rt`).
 """
