@@ -3,7 +3,10 @@
 Both renderers draw the scene lit by the sun alone (no sky, direct light only). Dividing each by the
 real-time render without shadows (the same shading with visibility 1) gives a per-pixel sun
 visibility: from the shadow map on the real-time side, from ray-traced shadow rays on the reference
-side (Mitsuba's ``volpath`` next-event estimation, through the leaves' alpha). A pixel is "wrong" when
+side (Mitsuba's ``volpath`` next-event estimation, through the leaves' alpha). The ratio is a
+visibility only where both sides shade alike, so the bark is drawn flat here (the set's mean albedo,
+flat normals, no relief): Mitsuba's normal-mapped bark carries a bump-terminator shadowing factor the
+real-time shader does not have, and parallax shifts the texture lookups. A pixel is "wrong" when
 one says lit (visibility > 0.5) and the other shadowed. Only pixels fully covered on both sides and
 with a non-zero unshadowed value count. Reported per filter and shadow-map resolution.
 """
@@ -17,6 +20,15 @@ import numpy as np
 __all__ = ["visibility_table"]
 
 
+def _flat_bark(bark):
+    """``bark`` with its mean albedo everywhere, flat normals and a flat height field."""
+    h, w = bark.resolution
+    normal = np.zeros((h, w, 3), np.float32)
+    normal[..., 2] = 1.0
+    return replace(bark, albedo=np.broadcast_to(bark.albedo.reshape(-1, 3).mean(0), (h, w, 3)).astype(np.float32),
+                    normal=normal, height=np.full((h, w), 0.5, np.float32), name=f"{bark.name}-flat")
+
+
 def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *, size: int = 128, spp: int = 64,
                      filters=("pcf", "poisson12", "vsm"), sizes=(1024, 2048, 4096), supersample: int = 4) -> dict:
     from realtime.forward import RenderOptions, render_scene
@@ -28,10 +40,12 @@ def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *,
     scene = get_scene(scene_name)
     scene.cameras[camera] = replace(scene.camera(camera), width=size, height=size)
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
+    bark = _flat_bark(scene.bark_texture_set())
     base = dict(supersample=supersample, sky=False, ao=False)
-    unshadowed = render_scene(scene, camera=camera, textures=textures,
+    unshadowed = render_scene(scene, camera=camera, textures=textures, bark_textures=bark,
                               options=RenderOptions(shadows=ShadowSettings(filter="off"), **base))
-    ref = render_reference(scene, camera=camera, spp=spp, passes=4, textures=textures, max_depth=2, sky=False)
+    ref = render_reference(scene, camera=camera, spp=spp, passes=4, textures=textures, max_depth=2, sky=False,
+                           bark_textures=bark)
     lum = lambda img: img[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
     l0 = lum(unshadowed)
     valid = (unshadowed[..., 3] == 1.0) & (ref.mean[..., 3] > 0.999) & (l0 > 1e-6)
@@ -39,7 +53,7 @@ def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *,
     rows = []
     for filt in filters:
         for n in sizes:
-            img = render_scene(scene, camera=camera, textures=textures,
+            img = render_scene(scene, camera=camera, textures=textures, bark_textures=bark,
                                options=RenderOptions(shadows=ShadowSettings(size=n, filter=filt), **base))
             v_rt = lum(img) / np.where(valid, l0, 1.0)
             wrong = valid & ((v_rt > 0.5) != (v_ref > 0.5))
