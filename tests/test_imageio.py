@@ -46,3 +46,15 @@ def test_failed_write_leaves_no_partial_file(tmp_path):
     with pytest.raises(CanopyError):
         write_exr(tmp_path / "x.exr", np.zeros((2, 2, 5), np.float32))  # 5 channels, no names
     assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_writes_get_the_usual_file_mode(tmp_path):
+    """Outputs are readable like any file open() would create (mkstemp alone gives 0600)."""
+    import os
+
+    from scenes.atomic import write_text
+
+    mask = os.umask(0)
+    os.umask(mask)
+    p = write_text(tmp_path / "report.html", "<p>x</p>")
+    assert (p.stat().st_mode & 0o777) == (0o666 & ~mask)
