@@ -92,6 +92,10 @@ class ShadowPass:
             t.filter = (moderngl.LINEAR, moderngl.LINEAR)
             t.repeat_x = t.repeat_y = False
         self.fbo = ctx.framebuffer(color_attachments=[self.moments], depth_attachment=self.depth)
+        # PCF and Poisson read the depth only: a depth-only target skips the per-texel RG32F moments
+        # write (on the H100 the shadow pass scaled with the map's texel count: 0.44 / 1.24 / 4.62 ms
+        # at 1024 / 2048 / 4096, docs/benchmarks.md)
+        self.fbo_depth = ctx.framebuffer(depth_attachment=self.depth)
         self.fbo_tmp = ctx.framebuffer(color_attachments=[self.moments_tmp])
         self.fbo_blur = ctx.framebuffer(color_attachments=[self.moments])
         self.blur = ctx.program(vertex_shader=load_glsl(_HERE / "fullscreen.vert.glsl"),
@@ -99,7 +103,7 @@ class ShadowPass:
         self.blur_vao = ctx.vertex_array(self.blur, [])
         self.light_view_proj = np.eye(4)
         self.bias = (0.0, 0.0)
-        self._resources = [self.program, self.depth, self.moments, self.moments_tmp, self.fbo, self.fbo_tmp,
+        self._resources = [self.program, self.depth, self.moments, self.moments_tmp, self.fbo, self.fbo_depth, self.fbo_tmp,
                            self.fbo_blur, self.blur, self.blur_vao]
 
     def render(self, draws, points: np.ndarray, sun_dir: np.ndarray, *, alpha_cutoff: float) -> None:
@@ -119,9 +123,10 @@ class ShadowPass:
             prog["u_alpha_cutoff"].value = float(alpha_cutoff)
         if "u_albedo" in prog:
             prog["u_albedo"].value = 0
-        self.fbo.use()
+        target = self.fbo if s.filter == "vsm" else self.fbo_depth
+        target.use()
         self.ctx.viewport = (0, 0, s.size, s.size)
-        self.fbo.clear(1.0, 1.0, 0.0, 0.0, depth=1.0)
+        target.clear(1.0, 1.0, 0.0, 0.0, depth=1.0)
         for make_vao, instances, is_leaf in draws:
             if "u_alpha_test" in prog:
                 prog["u_alpha_test"].value = int(is_leaf)
