@@ -31,9 +31,10 @@ The decomposition (each row of the report's table is one comparison):
 (c) the Lambertian baseline: ``lambertian`` against the reference;
 (d) 510 nm luminance vs RGB bake: ``hl2-510nm`` and ``hl2-rgb`` each against the reference.
 
-Per direction and comparison: relMSE of the luminance over the leaf interior (epsilon 1 % of the
+Per direction and comparison, all over the leaf interior: relMSE of the luminance (epsilon 1 % of the
 reference's mean; per channel it would be swamped by the near-zero blue the leaf lets through),
-FLIP (LDR, exposure from the reference) and mean CIEDE2000 (:func:`comparison.metrics.compare_images`),
+FLIP (LDR, exposure from the reference) and mean CIEDE2000 (maps of
+:func:`comparison.metrics.compare_images`),
 the ratio of mean transmitted luminance (bias), and the
 thesis's claim: the **fraction of leaf area whose transmitted radiance (luminance) is within 3 % of the
 reference** (section 3.5.3), over leaf texels one texel inside the outline. Beside it the *noise
@@ -73,6 +74,8 @@ _TOLERANCE = 0.03
 #: relMSE's epsilon, relative to the reference's mean over the leaf (the images are per unit sun
 #: irradiance, ~0.01 /sr, so the harness's absolute epsilon of 1e-2 would swamp them)
 _RELMSE_EPS = 0.01
+#: the error maps show log2(real-time / reference), clipped at +-2 (a factor of 4 either way)
+_MAP_STOPS = 2.0
 
 
 #: the summary's label of each comparison (thresholds and the report use it)
@@ -118,7 +121,8 @@ class LeafStudy:
 #: Bounds on what the approximations reach, measured by the quick study on the CPU box (llvm_ad_rgb,
 #: 32x32 texels, 2048 spp, 2026-12-13), with headroom for Monte Carlo noise; a change of the shader,
 #: the bake, the tint, the material fit or the reference moves them out. Measured: thesis relMSE 0.56,
-#: FLIP 0.52, luminance ratio 1.62 (the HL2 leaf is brighter than the path-traced one seen along the
+#: CIEDE2000 17.6 (FLIP 0.89 over the leaf: saturated at this level of error, so not gated),
+#: luminance ratio 1.62 (the HL2 leaf is brighter than the path-traced one seen along the
 #: normal); HL2 projection against the per-direction multipole relMSE 0.24, ratio 1.12; the
 #: per-direction multipole 2.67 x the reference (a Lambertian exit of T / pi against a medium that
 #: transmits two thirds of its green light unscattered, away from the camera), and 2.32 x the volume
@@ -127,7 +131,7 @@ class LeafStudy:
 #: T with the same sigma, mostly unscattered.
 _QUICK_THRESHOLDS = (
     Threshold("thesis relmse_mean", max=1.2),
-    Threshold("thesis flip_ldr_mean", max=0.65),
+    Threshold("thesis ciede2000_mean_mean", max=24.0),
     Threshold("thesis luminance_ratio_median", min=1.1, max=2.4),
     Threshold("projection relmse_mean", max=0.5),
     Threshold("projection luminance_ratio_median", min=0.9, max=1.35),
@@ -137,7 +141,7 @@ _QUICK_THRESHOLDS = (
 )
 
 #: The full study adds normal and 5-10 degree grazing suns. Measured (CPU box, llvm_ad_rgb, 64x64 texels,
-#: 8192 spp, 16 directions, 2026-12-13): thesis relMSE 0.67, FLIP 0.50, luminance ratio 1.49; HL2
+#: 8192 spp, 16 directions, 2026-12-13): thesis relMSE 0.67, luminance ratio 1.49; HL2
 #: projection relMSE 0.61 (3.6-5.3 at 5 degrees: the three lobes cannot follow the grazing falloff),
 #: ratio 1.01; multipole ratio 2.50, same medium 2.07; slab 1.87. Only the projection's bound differs.
 _FULL_THRESHOLDS = tuple(Threshold("projection relmse_mean", max=1.5) if t.metric == "projection relmse_mean" else t
@@ -147,7 +151,7 @@ QUICK_LEAF_STUDY = LeafStudy(
     resolution=32, spp=2048,
     directions=((60.0, 30.0, "front"), (15.0, 200.0, "front"), (45.0, 120.0, "back"), (8.0, 300.0, "back")),
     slab_thickness_mm=(0.1, 0.17, 0.3), slab_spp=1 << 14, grid=128, thresholds=_QUICK_THRESHOLDS)
-#: 64 x 64 texels (1.4 x 1.9 mm), 16 directions, 8192 spp: about 2 % noise per texel; about 30 minutes on
+#: 64 x 64 texels (1.4 x 1.9 mm), 16 directions, 8192 spp: about 2 % noise per texel; about 15 minutes on
 #: the 2-core CPU box (two references per direction), a minute or two with cuda_ad_rgb on an H100
 FULL_LEAF_STUDY = LeafStudy(spp=8192, thresholds=_FULL_THRESHOLDS)
 STUDIES = {"quick": QUICK_LEAF_STUDY, "full": FULL_LEAF_STUDY}
@@ -216,23 +220,27 @@ def _score(ref: np.ndarray, test: np.ndarray, ref_var: np.ndarray | None, dof: f
     from comparison.metrics import compare_images
 
     res = compare_images(ref, test, reference_variance=ref_var, variance_dof=dof)
-    m = res["metrics"]
     y_r, y_t = ref @ _LUM, test @ _LUM
     yr, yt = y_r[interior], y_t[interior]
 
-    rel = (y_t - y_r) / np.maximum(y_r, 1e-12)
+    log_ratio = np.log2(np.maximum(y_t, 1e-12) / np.maximum(y_r, 1e-12))
     eps = (_RELMSE_EPS * float(yr.mean())) ** 2
     relmse = float(np.mean((yt - yr) ** 2 / (yr ** 2 + eps)))
-    out = {"relmse": relmse, "flip_ldr": m["flip_ldr"], "ciede2000_mean": m["ciede2000_mean"],
+    # FLIP and CIEDE2000 over the leaf only: the empty background (about half the square) would
+    # halve them
+    out = {"relmse": relmse, "flip_ldr": float(res["maps"]["flip_ldr"][interior].mean()),
+           "ciede2000_mean": float(res["maps"]["ciede2000"][interior].mean()),
            "within_3pct": float(np.mean(np.abs(yt - yr) <= _TOLERANCE * yr)),
            "luminance_ratio": float(yt.mean() / max(yr.mean(), 1e-30))}
     if ref_var is not None:
         from scipy.special import erf
 
-        sd = np.sqrt(np.maximum(ref_var @ (_LUM ** 2), 0.0))[interior]
+        # the channels come from the same paths (R-G correlation ~0.97): bound the luminance's
+        # standard deviation as fully correlated, sum_c w_c sd_c (a slightly lower ceiling)
+        sd = (np.sqrt(np.maximum(ref_var, 0.0)) @ _LUM)[interior]
         out["within_3pct_noise_ceiling"] = float(np.mean(erf(_TOLERANCE * yr / np.maximum(sd, 1e-30) / math.sqrt(2))))
         out["reference_rel_sd_median"] = float(np.median(sd / np.maximum(yr, 1e-30)))
-    return out, {"relative_error": np.where(interior, rel, np.nan), "flip": res["maps"]["flip_ldr"]}
+    return out, {"log2_ratio": np.where(interior, log_ratio, np.nan), "flip": res["maps"]["flip_ldr"]}
 
 
 def _slab_table(study: LeafStudy, progress) -> dict:
@@ -256,8 +264,8 @@ def _slab_table(study: LeafStudy, progress) -> dict:
         rows.append({"species": sp, "kind": kind, "thickness_mm": d, "sigma_a": sa, "sigma_s": ss,
                      "R_multipole": R_mp, "T_multipole": T_mp, "R_path": pt.R, "T_path": pt.T,
                      "R_path_err": pt.R_err, "T_path_err": pt.T_err, "multipole_valid": bool(valid),
-                     "T_ratio": pt.T / T_mp if valid else float("nan"),
-                     "R_ratio": pt.R / R_mp if valid else float("nan")})
+                     "T_ratio": pt.T / T_mp if valid else None,   # None: JSON has no NaN
+                     "R_ratio": pt.R / R_mp if valid else None})
         if progress is not None:
             progress(f"slab {sp} d = {d:.2f} mm", k + 1, len(jobs))
     return {"rows": rows, "channel": "G", "model": "multipole-fitted sigma"}
@@ -293,8 +301,10 @@ def _plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
             e, rm, w3 = zip(*pts)
             axes[0].plot(e, rm, ls, marker=marker, label=f"{name}, {side}-lit")
             axes[1].plot(e, w3, ls, marker=marker, label=f"{name}, {side}-lit")
-    ceil = sorted((r["elevation_deg"], r["scores"]["hl2-510nm"].get("within_3pct_noise_ceiling", np.nan)) for r in rows)
-    axes[1].plot(*zip(*ceil), ":", color="grey", label="noise ceiling")
+    elevations = sorted({r["elevation_deg"] for r in rows})
+    ceil = [np.mean([r["scores"]["hl2-510nm"].get("within_3pct_noise_ceiling", np.nan) for r in rows
+                     if r["elevation_deg"] == e]) for e in elevations]
+    axes[1].plot(elevations, ceil, ":", color="grey", label="noise ceiling")
     axes[0].set_yscale("log")
     axes[0].set_xlabel("sun elevation above the lit side (deg)")
     axes[0].set_ylabel("relMSE against the path tracer")
@@ -351,7 +361,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     from comparison.errormaps import diverging, heatmap
     from comparison.metrics import exposure_scale, tonemap
     from realtime.leaf_shading import hl2_maps
-    from reference.leaf import render_volume_leaf
+    from reference.leaf import render_volume_leaf, volume_leaf_mesh
     from scenes.imageio import write_exr
     from scenes.leaf_material import leaf_material
     from scenes.textures import generate_leaf_textures
@@ -363,6 +373,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     material = leaf_material(study.species)
     hl2 = hl2_maps(textures, material, "rgb")
     interior = _interior(textures.alpha)
+    mesh = volume_leaf_mesh(textures, grid=study.grid)
     rows = []
     timings = {"reference": 0.0, "realtime": 0.0, "numpy": 0.0}
     n_dir = len(study.directions)
@@ -375,7 +386,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         t = time.perf_counter()
         (ref, var), (ref_mp, var_mp) = (
             render_volume_leaf(textures, material, sun_direction=l, width=study.resolution, height=study.resolution,
-                               spp=study.spp, camera=f"orthographic-{seen}", estimator="boundary-nee", grid=study.grid,
+                               spp=study.spp, camera=f"orthographic-{seen}", estimator="boundary-nee", mesh=mesh,
                                model=model, seed=study.seed * 7919 + 1000 * j + k)
             for j, model in enumerate(("transport", "multipole")))
         timings["reference"] += time.perf_counter() - t
@@ -404,9 +415,9 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         write_exr(d / tag / "reference_variance.exr", var, channels=("var.R", "var.G", "var.B"))
         write_exr(d / tag / "hl2-510nm.exr", images["hl2-510nm"])
         for key in ("hl2-510nm", "multipole", "lambertian"):
-            rel = np.nan_to_num(maps[key]["relative_error"], nan=0.0)
+            lr = np.nan_to_num(maps[key]["log2_ratio"], nan=0.0)
             files[f"{key}_relerr"] = str(Path(_png(d / tag / f"{key}_relerr.png",
-                                                   diverging(rel, limit=0.5))).relative_to(out_dir))
+                                                   diverging(lr, limit=_MAP_STOPS))).relative_to(out_dir))
         files["hl2-510nm_flip"] = str(Path(_png(d / tag / "hl2-510nm_flip.png",
                                                 heatmap(maps["hl2-510nm"]["flip"], vmin=0.0, vmax=1.0))).relative_to(out_dir))
         rows.append({"direction": tag, "elevation_deg": float(elev), "azimuth_deg": float(azim), "side": side,
@@ -420,8 +431,9 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     plots = _plots(d, rows, slab)
     summary = _summary(rows)
     default = next(r for r in slab["rows"] if r["kind"] == "default" and r["species"] == study.species)
-    summary["slab T_path/T_multipole"] = float(default["T_ratio"])
-    summary["slab R_path/R_multipole"] = float(default["R_ratio"])
+    for key in ("T", "R"):
+        v = default[f"{key}_ratio"]
+        summary[f"slab {key}_path/{key}_multipole"] = float("nan") if v is None else float(v)
     failures = []
     for th in study.thresholds:
         v = summary.get(th.metric, float("nan"))

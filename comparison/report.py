@@ -199,7 +199,7 @@ reference's Monte Carlo noise (mean {_fmt(m.get('noise_ceiling_mean'))}). Failur
 <h3>Multipole totals against the path-traced slab (same coefficients: {e(leaf['slab']['model'])}, {e(leaf['slab']['channel'])})</h3>
 <table><tr><th>species</th><th>row</th><th>d (mm)</th><th>R multipole</th><th>R path traced</th><th>T multipole</th>
 <th>T path traced</th><th>T ratio</th></tr>{slab_rows}</table>
-<h3>Per direction (error maps: signed relative error, blue = darker than the reference, ±50 %)</h3>
+<h3>Per direction (error maps: log2 of real-time / reference, red = brighter, blue = darker, ±2 stops)</h3>
 {''.join(dir_rows)}</div>"""
 
 

@@ -210,8 +210,9 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
               quiet: bool = False, only: str | None = None) -> SuiteResult:
     """Run ``suite``, write ``out_dir/metrics.json``, ``out_dir/report.html`` and every image.
 
-    ``only``: run just the experiments whose name starts with this prefix (e.g. ``"leaf"``), and the
-    sections whose name does (``animation``, ``visibility``, ``ao_probes``, ``leaf``: the leaf study).
+    ``only``: run just the experiments whose name starts with this prefix (e.g. ``"leaf"``), plus the
+    leaf study when ``"leaf"`` starts with it; the animation, visibility and AO-probe sections run only
+    without ``only``.
     """
     if only:
         picked = tuple(e for e in suite.experiments if e.name.startswith(only))

@@ -682,7 +682,7 @@ def render_volume_leaf(textures: LeafTextureSet, material, *, sun_direction, wid
     tile moved to the origin (module docstring, "Ray-offset bias"); None renders the whole square at
     once. ``estimator``: ``"volpath"`` (Mitsuba's ``volpath``/``volpathmis``, tiled as above) or
     ``"boundary-nee"`` (:mod:`reference.leaf_paths`: the same light transport with next-event
-    estimation through the lit face, ~200 x less variance per sample, rendered untiled with its own
+    estimation through the lit face, ~100 x less variance per sample, rendered untiled with its own
     small ray offsets; ``tile_mm`` is ignored, and the variance comes from the per-sample second
     moment, so ``batches`` is ignored too: ``spp - 1`` degrees of freedom). Activates a Mitsuba variant when none is active."""
     from reference.variant import activate, active_variant
@@ -712,6 +712,9 @@ def render_volume_leaf(textures: LeafTextureSet, material, *, sun_direction, wid
                                             back_roughness, sun_irradiance)
         sa, ss = _sigma(mat, mode, model)
         st = sa + ss
+        # the integrator adds the background where a path escapes; as an emitter it would also be
+        # sampled by the next-event estimation outside the leaf and count twice
+        d.pop("background", None)
         scene = mi.load_dict(d)
         dist = float(np.abs(mesh.positions[:, 2]).max()) + _CAMERA_DISTANCE_MM
         mean, var = render_boundary_nee(

@@ -28,8 +28,9 @@ its cosine), ``f_y`` the rough-dielectric BSDF at ``y`` between the interior dir
 from ``y`` (a shadow ray), ``E_sun`` the sun's irradiance normal to it. ``p(w_t)`` is the density of
 the mixture ``(1 - eps)`` x "refract ``w_s`` at a Beckmann visible normal of the *macro* lit face"
 (Heitz & d'Eon 2014 sampling, the refraction Jacobian of Walter et al. 2007, Eq. 17) ``+ eps`` x
-uniform over the inward hemisphere (``eps`` = :data:`DEFENSIVE`), so every direction the true local
-surface can refract into has non-zero density: the estimator is unbiased for any relief. This is
+uniform over the whole sphere (``eps`` = :data:`DEFENSIVE`), so every direction the true local
+surface can refract into has non-zero density, upward ones too (light entering through a wall or a
+steep back-facet of the relief): the estimator is unbiased for any closed leaf mesh. This is
 bidirectional path tracing's strategy with a light sub-path of one vertex (Veach 1997, ch. 10), in
 place of ``volpath``'s strategy with none; paths ``camera -> ... -> v -> y -> sun`` are counted once,
 here and nowhere else: the ordinary sun next-event estimation is done only at vertices *outside* the
@@ -167,7 +168,11 @@ def render_boundary_nee(scene, *, sun_direction, sun_irradiance: float, sigma_t,
     import drjit as dr
     import mitsuba as mi
 
+    from scenes.errors import CanopyError
+
     W, H = int(pixels[0]), int(pixels[1])
+    if W < 1 or H < 1 or int(spp) < 1:
+        raise CanopyError(f"render_boundary_nee: pixels {pixels} and spp {spp} must be positive")
     x0, x1, y0, y1 = (float(v) for v in rect_mm)
     ws = np.asarray(sun_direction, dtype=np.float64)
     ws = ws / np.linalg.norm(ws)
@@ -237,13 +242,12 @@ def render_boundary_nee(scene, *, sun_direction, sun_irradiance: float, sigma_t,
             m_loc, _ = distr.sample(ws_loc, u2)
             _, cos_t, _, eta_ti = mi.fresnel(dr.dot(ws_loc, m_loc), eta)
             wt_mf = mi.refract(ws_loc, m_loc, cos_t, eta_ti)
-            wt_un = mi.warp.square_to_uniform_hemisphere(u2)
-            wt_un = mi.Vector3f(wt_un.x, wt_un.y, -wt_un.z)
+            wt_un = mi.warp.square_to_uniform_sphere(u2)
             wt_loc = dr.normalize(dr.select(u_mix < DEFENSIVE, wt_un, wt_mf))
             pdf = (1.0 - DEFENSIVE) * _transmission_pdf(ws_loc, wt_loc, distr, eta) \
-                + DEFENSIVE * dr.select(wt_loc.z < 0, 1.0 / (2.0 * math.pi), 0.0)
+                + DEFENSIVE / (4.0 * math.pi)
             d_nee = -lit_frame.to_world(wt_loc)
-            nee = active & (pdf > 0) & (wt_loc.z < 0)
+            nee = active & (pdf > 0)
             nee &= scatter | (surf & (dr.dot(d_nee, si.n) < 0))
             f_surf = bsdf.eval(ctx, si, si.to_local(d_nee), nee & surf)
             f_med = _hg_eval(dr.dot(d_nee, ray.d), g)

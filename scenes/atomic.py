@@ -13,6 +13,7 @@ from pathlib import Path
 
 
 def _umask() -> int:
+    """The process umask (read once at import: os.umask can only be read by setting it)."""
     mask = os.umask(0)
     os.umask(mask)
     return mask
@@ -32,7 +33,8 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix if suffix is not None else path.suffix,
                                dir=path.parent)
-    os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; outputs get the mode open() would give them
+    # mkstemp makes 0600: keep the target's mode, or give a new file the mode open() would
+    os.fchmod(fd, (path.stat().st_mode & 0o7777) if path.exists() else (0o666 & ~_UMASK))
     os.close(fd)
     tmp_path = Path(tmp)
     try:

@@ -73,7 +73,10 @@ class Camera:
         if not (0.0 < self.fov_y_deg < 180.0):
             raise CanopyError(f"camera.fov_y_deg = {self.fov_y_deg}: must lie in (0, 180) degrees")
         if self.ortho_size is not None:
-            size = tuple(float(v) for v in self.ortho_size)
+            try:
+                size = tuple(float(v) for v in self.ortho_size)
+            except (TypeError, ValueError):
+                size = ()
             if len(size) != 2 or not all(math.isfinite(v) and v > 0 for v in size):
                 raise CanopyError(f"camera.ortho_size = {self.ortho_size}: give (width, height), both positive")
         if self.width < 1 or self.height < 1:

@@ -43,6 +43,21 @@ def test_boundary_nee_agrees_with_volpath(mitsuba_variant, small_leaf, sun, came
     assert sa < sb
 
 
+def test_boundary_nee_background_counted_once(mitsuba_variant, small_leaf):
+    """Sun off, a constant background of 1: the leaf seen from the front is the face's reflection and
+    transmission of the background, the same for both estimators (it used to be counted twice)."""
+    from reference.leaf import render_volume_leaf, volume_leaf_mesh
+
+    mesh = volume_leaf_mesh(small_leaf, grid=24)
+    mask = small_leaf.alpha > 0.99
+    kw = dict(sun_direction=(0, 0, 1), sun_irradiance=0.0, background=1.0, width=24, height=24, mesh=mesh)
+    a, sa = _leaf_mean(*render_volume_leaf(small_leaf, "broadleaf", spp=256, estimator="boundary-nee", seed=5, **kw),
+                       mask)
+    b, sb = _leaf_mean(*render_volume_leaf(small_leaf, "broadleaf", spp=256, estimator="volpath", tile_mm=None,
+                                           batches=16, seed=6, **kw), mask)
+    assert abs(a - b) < 4.0 * np.hypot(sa, sb) + 1e-4, (a, sa, b, sb)
+
+
 def test_boundary_nee_rejects_unknown_estimator(mitsuba_variant, small_leaf):
     from reference.leaf import render_volume_leaf
 
@@ -104,6 +119,17 @@ def test_orthographic_camera_one_texel_per_pixel(small_leaf):
         lit = img[..., 1] > 0
         assert lit[inside].all() and not lit[outside].any(), side_seen
         assert not (lit[::-1][inside].all() and not lit[::-1][outside].any())  # the layout is not symmetric
+    # and left-right (the leaf outline is nearly symmetric that way): cut the left third away
+    from dataclasses import replace
+
+    albedo, back = small_leaf.albedo.copy(), small_leaf.back_albedo.copy()
+    albedo[:, :8, 3] = back[:, :8, 3] = 0.0
+    cut = replace(small_leaf, albedo=albedo, back_albedo=back, name="cut")
+    mask = cut.alpha > 0.5
+    inside, outside = binary_erosion(mask), ~binary_dilation(mask)
+    for side_seen, sun in (("front", (0.0, 0.6, -0.8)), ("back", (0.3, 0.0, 0.95))):
+        lit = _realtime(cut, "broadleaf", np.asarray(sun), 24, side_seen)[..., 1] > 0
+        assert lit[inside].all() and not lit[outside].any(), side_seen
 
 
 def test_orthographic_projection_maps_the_window_to_ndc():
@@ -116,5 +142,6 @@ def test_orthographic_projection_maps_the_window_to_ndc():
         clip = vp @ np.array([x, y, 0.0, 1.0])
         np.testing.assert_allclose(clip[:2] / clip[3], [np.sign(x), np.sign(y)], atol=1e-12)
     np.testing.assert_allclose(cam.pixel_directions()[3, 7], [0.0, 0.0, -1.0])
-    with pytest.raises(CanopyError, match="ortho_size"):
-        Camera(ortho_size=(0.0, 1.0)).validate()
+    for bad in ((0.0, 1.0), 1.0, ("a", 1.0)):
+        with pytest.raises(CanopyError, match="ortho_size"):
+            Camera(ortho_size=bad).validate()
