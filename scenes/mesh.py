@@ -123,10 +123,11 @@ def compute_tangents(mesh: Mesh) -> np.ndarray:
     thesis section 3.3.1: T and B point along increasing u and v): per triangle, the surface directions
     of increasing u and v, ``T_f = (e1 dv2 - e2 dv1) / det`` and ``B_f = (e2 du1 - e1 du2) / det`` with
     ``det = du1 dv2 - du2 dv1``, are summed at its corners (unweighted, as Lengyel: each term is the
-    world length per uv unit, so triangles with the same uv-to-world scale count alike); each vertex's
-    sum is made perpendicular to its normal (Gram-Schmidt) and normalised, and ``w = sign((N x T) . B)`` records the handedness (``B = w N x T``, :class:`Mesh`). Triangles with a
-    degenerate uv mapping (``det = 0``) add nothing; a vertex left without a tangent gets any unit vector
-    perpendicular to its normal, ``w = +1``.
+    world length per uv unit, so triangles with the same uv-to-world scale count alike). Each vertex's
+    sum is made perpendicular to its normal (Gram-Schmidt) and normalised, and ``w = sign((N x T) . B)``
+    records the handedness (``B = w N x T``, :class:`Mesh`). Triangles with a degenerate uv mapping
+    (``det = 0``) add nothing; a vertex left without a tangent gets any unit vector perpendicular to its
+    normal, ``w = +1``.
     """
     p = mesh.positions.astype(np.float64)
     uv = mesh.uvs.astype(np.float64)
