@@ -409,17 +409,19 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
                                               study.spp - 1 if against in variances else None, interior)
         s = exposure_scale(ref)
         files = {}
+
+        def save(name: str, rgb: np.ndarray) -> str:  # noqa: B023 (used within this iteration only)
+            return str(Path(_png(d / tag / f"{name}.png", rgb)).relative_to(out_dir))
+
         for key in ("reference", "reference-multipole", "hl2-510nm", "hl2-rgb", "multipole", "lambertian"):
-            files[key] = str(Path(_png(d / tag / f"{key}.png", tonemap(images[key], scale=s))).relative_to(out_dir))
+            files[key] = save(key, tonemap(images[key], scale=s))
         write_exr(d / tag / "reference.exr", ref)
         write_exr(d / tag / "reference_variance.exr", var, channels=("var.R", "var.G", "var.B"))
         write_exr(d / tag / "hl2-510nm.exr", images["hl2-510nm"])
         for key in ("hl2-510nm", "multipole", "lambertian"):
             lr = np.nan_to_num(maps[key]["log2_ratio"], nan=0.0)
-            files[f"{key}_relerr"] = str(Path(_png(d / tag / f"{key}_relerr.png",
-                                                   diverging(lr, limit=_MAP_STOPS))).relative_to(out_dir))
-        files["hl2-510nm_flip"] = str(Path(_png(d / tag / "hl2-510nm_flip.png",
-                                                heatmap(maps["hl2-510nm"]["flip"], vmin=0.0, vmax=1.0))).relative_to(out_dir))
+            files[f"{key}_relerr"] = save(f"{key}_relerr", diverging(lr, limit=_MAP_STOPS))
+        files["hl2-510nm_flip"] = save("hl2-510nm_flip", heatmap(maps["hl2-510nm"]["flip"], vmin=0.0, vmax=1.0))
         rows.append({"direction": tag, "elevation_deg": float(elev), "azimuth_deg": float(azim), "side": side,
                      "sun_direction": [float(v) for v in l], "camera": f"orthographic-{seen}", "scores": scores,
                      "images": files})

@@ -318,9 +318,9 @@ def test_pdf_integrates_to_one(variant):
         assert abs(np.sum((pdf * d_omega)[same]) - p_r) < tol
 
 
-@pytest.mark.parametrize("wi_index", [1, 4])
-def test_chi2_sampling_matches_pdf(wi_index):
-    """Mitsuba's own chi^2 test: histogram of ``sample`` vs integrated ``pdf`` (llvm only)."""
+def _llvm_chi2():
+    """Switch to llvm_ad_rgb with Canopy's plugins (skip where it is not compiled in) and return
+    Mitsuba's chi^2 test classes."""
     if "llvm_ad_rgb" not in mi.variants():
         pytest.skip("llvm_ad_rgb not compiled in")
     mi.set_variant("llvm_ad_rgb")
@@ -328,6 +328,14 @@ def test_chi2_sampling_matches_pdf(wi_index):
 
     register_plugins()
     from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
+
+    return BSDFAdapter, ChiSquareTest, SphericalDomain
+
+
+@pytest.mark.parametrize("wi_index", [1, 4])
+def test_chi2_sampling_matches_pdf(wi_index):
+    """Mitsuba's own chi^2 test: histogram of ``sample`` vs integrated ``pdf`` (llvm only)."""
+    BSDFAdapter, ChiSquareTest, SphericalDomain = _llvm_chi2()
 
     sample_func, pdf_func = BSDFAdapter("canopy_leaf_diffuse", {
         "type": "canopy_leaf_diffuse", "reflectance": {"type": "rgb", "value": [0.5, 0.2, 0.35]},
@@ -611,13 +619,7 @@ def test_glossy_component_alone(variant):
 @pytest.mark.parametrize("wi_index", [1, 2])
 def test_chi2_sampling_matches_pdf_with_specular(wi_index):
     """Mitsuba's chi^2 test on the mixture of glossy, diffuse reflection and transmission (llvm only)."""
-    if "llvm_ad_rgb" not in mi.variants():
-        pytest.skip("llvm_ad_rgb not compiled in")
-    mi.set_variant("llvm_ad_rgb")
-    from reference.bsdfs import register_plugins
-
-    register_plugins()
-    from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
+    BSDFAdapter, ChiSquareTest, SphericalDomain = _llvm_chi2()
 
     sample_func, pdf_func = BSDFAdapter("canopy_leaf_diffuse", _leaf_spec((0.2, 0.1, 0.15), (0.05, 0.2, 0.1), alpha=0.2),
                                         wi=mi.Vector3f(*map(float, INCIDENT[wi_index])))
