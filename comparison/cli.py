@@ -17,11 +17,13 @@ from realtime.cli import app as realtime_app
 from realtime.cli_view import path_app, view
 from reference.cli import app as reference_app
 from scenes.cli import app as scene_app
+from scenes.material_cli import app as material_app
 from scenes.errors import CanopyError
 
 app = typer.Typer(help="Canopy: real-time vegetation rendering, validated against path-traced ground truth.",
                   no_args_is_help=True, pretty_exceptions_enable=False, add_completion=False)
 app.add_typer(scene_app, name="scene")
+app.add_typer(material_app, name="material")
 app.add_typer(realtime_app, name="realtime")
 app.add_typer(reference_app, name="reference")
 app.command("view")(view)

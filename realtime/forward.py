@@ -247,7 +247,7 @@ class SceneRenderer:
         import moderngl
 
         from realtime import leaf_shading
-        from scenes.leaf_material import leaf_material, species_material
+        from scenes.leaf_material import leaf_material
 
         opt = self.options
         if opt.translucency_model not in leaf_shading.TRANSLUCENCY_MODELS:
@@ -256,7 +256,7 @@ class SceneRenderer:
             raise CanopyError(f"hl2_mode '{opt.hl2_mode}': use '510nm' or 'rgb'")
         mat = opt.leaf_material
         if mat is None:
-            mat = species_material(getattr(self.scene.leaf_textures, "species", "broadleaf"))
+            mat = self.scene.leaf_material()
         self.material = leaf_material(mat) if isinstance(mat, str) else mat
         maps = leaf_shading.hl2_maps(textures, self.material, opt.hl2_mode)
         ctx = self.ctx

@@ -84,11 +84,13 @@ Boundary and medium (:func:`volume_leaf_shapes`)
   the sun's side.
 * The interior: ``homogeneous``, ``sigma_t = sigma_a + sigma_s`` and ``albedo = sigma_s / sigma_t`` per
   RGB channel in 1/mm (mm units; Mitsuba takes RGB values in [0, 1], so ``sigma_t`` is given as
-  ``sigma_t / max(sigma_t)`` with ``scale = max(sigma_t)``), ``hg`` phase with ``material.g`` (isotropic at
-  ``g = 0``). The coefficients are ``material.coefficients(mode, model="transport")`` by default: the
-  set fitted to the PROSPECT targets with *exact* transport (adding-doubling), the one a path tracer
-  must use (:mod:`scenes.leaf_material`, "Two coefficient sets"); ``model="multipole"`` gives the HL2
-  bake's diffusion fit (which path traced transmits about twice the target in green).
+  ``sigma_t / max(sigma_t)`` with ``scale = max(sigma_t)``), ``hg`` phase with ``material.phase_g(model)``
+  (isotropic at g = 0). The coefficients are ``material.coefficients(mode, model="transport")`` by
+  default: the set fitted to the PROSPECT targets with *exact* transport (adding-doubling) in a
+  forward-peaked medium (HG g = 0.9), the one a path tracer must use (:mod:`scenes.leaf_material`);
+  ``model="transport-isotropic"`` is the same fit with g = 0 (the ablation: a leaf you can see the sun
+  through), ``model="multipole"`` the HL2 bake's diffusion fit (which path traced transmits about
+  twice the target in green).
 * Integrator: ``volpathmis`` when sigma_t differs between channels (research notes: spectral MIS
   for chromatic media), ``volpath`` for a grey medium (``mode="510nm"``); ``max_depth = -1`` (Russian
   roulette keeps it unbiased).
@@ -121,18 +123,18 @@ Consequence for the leaf error report: compare with the *untinted* per-channel b
 (``bake_hl2(mode="rgb")``, no translucency tint), or divide the tint out; the tint itself is a texture,
 not a transport error.
 
-What the volume shows that the diffusion model cannot: unscattered light
------------------------------------------------------------------------
-With the transport coefficients most of a leaf's green transmittance is *ballistic*: ``exp(-sigma_t d)
-= exp(-15.1 / mm * 0.17 mm) = 7.6 %``, 7.1 % after the two faces' Fresnel transmission, of the 10.75 %
-total (broadleaf: 66 %). Behind rough faces it leaves as a forward lobe around the refracted sun
-direction, spread only by the two cuticles (Beckmann 0.3), not as the Lambertian ``T / pi`` the
-multipole/HL2 model assumes. Measured here (flat 0.17 mm leaf, camera along the normal, green, per
-unit irradiance): sun straight behind ~0.55 /sr against ``T / pi = 0.034``; sun 20 degrees off the
-normal ~0.04 /sr (flat or displaced broadleaf alike); 35 degrees off ~0.011 /sr. So transmitted
-radiance seen near the sun's direction differs from the HL2 leaf by an order of magnitude *because
-of the material's coefficients*, not the mesh; views well away from the sun's direction see the
-diffuse part.
+Unscattered light: why the reference medium is forward-peaked
+------------------------------------------------------------
+Fitted with an isotropic phase function (``model="transport-isotropic"``), the lamina is only 2.6
+optical depths thick in green: ``exp(-sigma_t d) = exp(-15.1 / mm * 0.17 mm) = 7.6 %`` of the 10.75 %
+total green transmittance is *ballistic* (71 %; red 97 %), and behind rough faces it leaves as a
+forward lobe around the refracted sun direction -- a leaf you could see the sun through. Measured
+here with that medium (flat 0.17 mm leaf, camera along the normal, green, per unit irradiance): sun
+straight behind ~0.55 /sr against ``T / pi = 0.034``. No real leaf does that: measured leaf
+transmission is close to Lambertian (:mod:`scenes.leaf_material`, sources). The default transport
+medium (HG g = 0.9, sigma_s ~ 93 /mm, optical depth 16) fits the same targets with an unscattered part
+below 1e-6 of T in green and below 5e-4 in every channel; its slab BTDF stays within +-25 % of its
+mean over view zenith 0-60 degrees (:func:`reference.slab.slab_btdf`, tests/test_slab.py).
 
 Rendering (:func:`render_volume_leaf`)
 --------------------------------------
@@ -474,14 +476,14 @@ def _chromatic(material: LeafMaterial, mode: str, model: str) -> bool:
 
 def volume_leaf_medium(material, *, mode: str = "rgb", model: str = "transport"):
     """The interior ``homogeneous`` medium (loaded ``mi.Medium``): per-channel sigma_t and albedo from
-    ``material.coefficients(mode, model)`` in 1/mm, ``hg`` phase with ``material.g``."""
+    ``material.coefficients(mode, model)`` in 1/mm, ``hg`` phase with ``material.phase_g(model)``."""
     import mitsuba as mi
 
     mat = _material(material)
     sa, ss = _sigma(mat, mode, model)
     st = sa + ss
     albedo = np.where(st > 0, ss / np.where(st > 0, st, 1.0), 0.0)
-    g = float(mat.g)
+    g = mat.phase_g(model)
     # an RGB value must lie in [0, 1] (Mitsuba reads it as a reflectance): sigma_t / max * scale
     scale = float(max(st.max(), 1e-12))
     return mi.load_dict({
@@ -719,7 +721,7 @@ def render_volume_leaf(textures: LeafTextureSet, material, *, sun_direction, wid
         dist = float(np.abs(mesh.positions[:, 2]).max()) + _CAMERA_DISTANCE_MM
         mean, var = render_boundary_nee(
             scene, sun_direction=s, sun_irradiance=sun_irradiance, sigma_t=st,
-            albedo=np.where(st > 0, ss / np.where(st > 0, st, 1.0), 0.0), g=float(mat.g), ior=float(mat.ior),
+            albedo=np.where(st > 0, ss / np.where(st > 0, st, 1.0), 0.0), g=mat.phase_g(model), ior=float(mat.ior),
             roughness=fr if s[2] > 0 else br, front=front, rect_mm=(-0.5 * w_mm, 0.5 * w_mm, -0.5 * l_mm, 0.5 * l_mm),
             pixels=(width, height), distance_mm=dist, spp=spp, seed=seed, background=background,
             max_depth=max_depth)

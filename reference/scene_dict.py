@@ -191,17 +191,15 @@ def mitsuba_scene_dict(scene: Scene, *, camera: str | None = None, textures: Lea
                        bark_textures: BarkTextureSet | None = None, leaf_model: str = "lambert") -> dict:
     """The Mitsuba scene. ``max_depth = 2`` gives direct lighting only; ``sky = False`` drops the sky;
     ``textures`` / ``bark_textures`` replace the scene's leaf / bark texture sets; ``leaf_model``:
-    :func:`leaf_bsdf`'s ``"lambert"`` or ``"thesis"`` (the material of the scene's leaf species,
-    :func:`scenes.leaf_material.species_material`)."""
+    :func:`leaf_bsdf`'s ``"lambert"`` or ``"thesis"`` (the scene's leaf material,
+    :meth:`scenes.scene.Scene.leaf_material`)."""
     import mitsuba as mi
 
     cam = scene.camera(camera)
     textures = textures or texture_set_for(scene.leaf_textures, scene.base_dir)
     sun = scene.sun.unit_direction()
-    from scenes.leaf_material import species_material
-
     leaf_material = leaf_bsdf(textures, translucency=translucency, model=leaf_model,
-                              material=species_material(scene.leaf_textures.species))
+                              material=scene.leaf_material())
     bark_material = None  # built for the first tree with branches
     d: dict = {
         "type": "scene",

@@ -27,6 +27,19 @@ Setup (millimetre units, centred at the origin)
 * Error: the spp are split over ``batches`` independent seeds; the standard error of the mean is
   ``std(batch means) / sqrt(batches)``.
 
+Angle-resolved (:func:`slab_btdf`)
+----------------------------------
+The same reciprocity, per outgoing zenith bin: the radiancemeter looks at the slab from the
+*incidence* direction (zenith ``theta_in``), and the environment shines unit radiance only from the
+zenith bin ``[a, b)`` (a full ring of azimuths), above the slab for the reflected side, below it for
+the transmitted side (one bin per colour channel and side; the slab's medium is grey, so the channels
+are three independent measurements). The meter then reads ``int_bin f(w_in, w) cos(theta) dw``; over
+the bin's projected solid angle ``pi (sin^2 b - sin^2 a)`` that is the azimuthally averaged,
+cosine-weighted mean of the slab's BRDF / BTDF ``f`` (1/sr): the radiance leaving into the bin per unit
+irradiance arriving from ``theta_in``. The environment map's rows are bilinearly interpolated, so a
+bin's edges are soft over one row; the normaliser integrates the same interpolated indicator
+(``_bin_projected_solid_angle``), so the mean is exact for the measured weight.
+
 Check without a medium: a clear slab (``sigma_a = sigma_s`` -> 0) has ``R = 2F/(1+F)``, ``T = (1-F)/(1+F)``
 (incoherent multiple reflections, ``F = ((n-1)/(n+1))^2``), tested in tests/test_slab.py.
 """
@@ -39,7 +52,7 @@ import numpy as np
 
 from scenes.errors import CanopyError
 
-__all__ = ["SlabResult", "slab_rt", "slab_scene_dict", "SLAB_HALF_WIDTH_MM"]
+__all__ = ["SlabResult", "SlabBTDF", "slab_rt", "slab_btdf", "slab_scene_dict", "SLAB_HALF_WIDTH_MM"]
 
 SLAB_HALF_WIDTH_MM = 30.0
 _ENV_HEIGHT = 512
@@ -107,6 +120,18 @@ def slab_scene_dict(sigma_a: float, sigma_s: float, thickness_mm: float, ior: fl
     }
 
 
+def _check_slab(sigma_a, sigma_s, thickness_mm, ior, g, fn: str) -> None:
+    for name, v in (("sigma_a", sigma_a), ("sigma_s", sigma_s)):
+        if not (np.isfinite(v) and v >= 0):
+            raise CanopyError(f"{fn}: {name} = {v} must be finite and >= 0 (1/mm)")
+    if not thickness_mm > 0:
+        raise CanopyError(f"{fn}: thickness_mm = {thickness_mm} must be positive")
+    if not 1.0 <= ior <= 3.0:
+        raise CanopyError(f"{fn}: ior = {ior} outside [1, 3]")
+    if not -1.0 < g < 1.0:
+        raise CanopyError(f"{fn}: g = {g} must lie in (-1, 1)")
+
+
 def slab_rt(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g: float = 0.0, *,
             spp: int = 1 << 16, batches: int = 16, seed: int = 0) -> SlabResult:
     """Total hemispherical ``(R, T)`` of an infinite slab lit at normal incidence, path traced.
@@ -116,15 +141,7 @@ def slab_rt(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g: 
     Returns a :class:`SlabResult` (unpacks as ``R, T``). Activates a Mitsuba variant
     (:func:`reference.variant.activate`) when none is active.
     """
-    for name, v in (("sigma_a", sigma_a), ("sigma_s", sigma_s)):
-        if not (np.isfinite(v) and v >= 0):
-            raise CanopyError(f"slab_rt: {name} = {v} must be finite and >= 0 (1/mm)")
-    if not thickness_mm > 0:
-        raise CanopyError(f"slab_rt: thickness_mm = {thickness_mm} must be positive")
-    if not 1.0 <= ior <= 3.0:
-        raise CanopyError(f"slab_rt: ior = {ior} outside [1, 3]")
-    if not -1.0 < g < 1.0:
-        raise CanopyError(f"slab_rt: g = {g} must lie in (-1, 1)")
+    _check_slab(sigma_a, sigma_s, thickness_mm, ior, g, "slab_rt")
     batches = max(2, int(batches))
     per = max(1, int(spp) // batches)
     from reference.variant import activate, active_variant
@@ -142,3 +159,121 @@ def slab_rt(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g: 
     mean = vals.mean(axis=0)
     err = vals.std(axis=0, ddof=1) / np.sqrt(batches)
     return SlabResult(R=float(mean[0]), T=float(mean[1]), R_err=float(err[0]), T_err=float(err[1]), spp=per * batches)
+
+
+_BTDF_ENV_HEIGHT = 1440  # rows of 0.125 degrees: bin edges on whole rows for bins of multiples of 0.125 deg
+
+
+@dataclass(frozen=True)
+class SlabBTDF:
+    """Azimuthally averaged reflection and transmission of a slab lit from ``theta_in_deg``.
+
+    ``theta_deg``: the bins' centre zenith angles (degrees from the normal, on each side);
+    ``edges_deg``: the bin edges; ``reflected`` / ``transmitted``: mean radiance leaving into each bin per
+    unit incident irradiance (1/sr; = the BRDF / BTDF averaged over the bin), with ``*_err`` their
+    standard errors. ``R`` and ``T`` are the totals (sum of value x projected solid angle)."""
+
+    theta_in_deg: float
+    theta_deg: np.ndarray
+    edges_deg: np.ndarray
+    reflected: np.ndarray
+    transmitted: np.ndarray
+    reflected_err: np.ndarray
+    transmitted_err: np.ndarray
+    spp: int
+
+    @property
+    def projected_solid_angle(self) -> np.ndarray:
+        e = np.radians(self.edges_deg)
+        return np.pi * (np.sin(e[1:]) ** 2 - np.sin(e[:-1]) ** 2)
+
+    @property
+    def R(self) -> float:
+        return float(np.sum(self.reflected * self.projected_solid_angle))
+
+    @property
+    def T(self) -> float:
+        return float(np.sum(self.transmitted * self.projected_solid_angle))
+
+
+def _ring_env(lo_deg: float, hi_deg: float, channel: int, side: str) -> np.ndarray:
+    """Lat-long map (local +Y = the slab's normal) emitting 1 in ``channel`` from zenith ``[lo, hi)``
+    measured from +Z (``side = "up"``) or from -Z (``"down"``)."""
+    h = _BTDF_ENV_HEIGHT
+    img = np.zeros((h, 2 * h, 3), dtype=np.float32)
+    row_deg = 180.0 / h
+    r0, r1 = int(round(lo_deg / row_deg)), int(round(hi_deg / row_deg))
+    if side == "up":
+        img[r0:r1, :, channel] = 1.0
+    else:
+        img[h - r1:h - r0, :, channel] = 1.0
+    return img
+
+
+def _bin_projected_solid_angle(lo_deg: float, hi_deg: float) -> float:
+    """``int w(theta) cos(theta) dw`` of the ring's indicator as Mitsuba's envmap sees it: a row's value
+    belongs to its centre and is linearly interpolated between row centres (texel-centred bilinear
+    lookup), integrated numerically on a fine grid."""
+    h = _BTDF_ENV_HEIGHT
+    row = 180.0 / h
+    centres = (np.arange(h) + 0.5) * row
+    vals = ((centres >= lo_deg) & (centres < hi_deg)).astype(np.float64)
+    theta = np.linspace(0.0, 90.0, 180001)
+    w = np.interp(theta, centres, vals)
+    t = np.radians(theta)
+    return float(2.0 * np.pi * np.trapezoid(w * np.cos(t) * np.sin(t), t))
+
+
+def slab_btdf(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g: float, theta_in_deg: float, *,
+              roughness: float = 0.0, spp: int = 1 << 15, bins: int = 9, batches: int = 8,
+              seed: int = 0) -> SlabBTDF:
+    """Path-traced, azimuthally averaged BRDF and BTDF (1/sr) of the infinite slab of :func:`slab_rt`
+    lit from zenith ``theta_in_deg``, in ``bins`` equal zenith bins over 0-90 degrees on each side
+    (section "Angle-resolved" of the module docstring). ``roughness``: Beckmann alpha of both faces
+    (``roughdielectric``; 0 = smooth). ``spp`` samples per bin render, split over ``batches`` seeds.
+    Units as :func:`slab_rt`. Activates a Mitsuba variant when none is active."""
+    _check_slab(sigma_a, sigma_s, thickness_mm, ior, g, "slab_btdf")
+    if not (np.isfinite(theta_in_deg) and 0.0 <= theta_in_deg < 90.0):
+        raise CanopyError(f"slab_btdf: theta_in_deg = {theta_in_deg} must lie in [0, 90)")
+    if not (np.isfinite(roughness) and 0.0 <= roughness <= 1.0):
+        raise CanopyError(f"slab_btdf: roughness = {roughness} must lie in [0, 1] (Beckmann alpha)")
+    bins = int(bins)
+    if not 1 <= bins <= 90 or (90.0 / bins) / (180.0 / _BTDF_ENV_HEIGHT) % 1.0 > 1e-9:
+        raise CanopyError(f"slab_btdf: bins = {bins}: use a divisor of 720 between 1 and 90 (e.g. 6, 9, 18)")
+    batches = max(2, int(batches))
+    per = max(1, int(spp) // batches)
+    from reference.variant import activate, active_variant
+
+    if active_variant() is None:
+        activate()
+    import mitsuba as mi
+
+    edges = np.linspace(0.0, 90.0, bins + 1)
+    jobs = [(b, side) for side in ("up", "down") for b in range(bins)]
+    vals = np.zeros((2, bins, batches))
+    t_in = np.radians(float(theta_in_deg))
+    dist = (0.5 * thickness_mm + 1.0) / np.cos(t_in)
+    origin = [dist * np.sin(t_in), 0.0, dist * np.cos(t_in)]
+    direction = [-np.sin(t_in), 0.0, -np.cos(t_in)]
+    for start in range(0, len(jobs), 3):
+        group = jobs[start:start + 3]
+        env = sum(_ring_env(edges[b], edges[b + 1], c, side) for c, (b, side) in enumerate(group))
+        d = slab_scene_dict(sigma_a, sigma_s, thickness_mm, ior, g, spp=per)
+        d["env"]["bitmap"] = mi.Bitmap(np.ascontiguousarray(env, dtype=np.float32))
+        d["sensor"]["origin"] = [float(v) for v in origin]
+        d["sensor"]["direction"] = [float(v) for v in direction]
+        if roughness > 0.0:
+            d["slab"]["bsdf"] = {"type": "roughdielectric", "distribution": "beckmann", "alpha": float(roughness),
+                                 "int_ior": float(ior), "ext_ior": 1.0}
+        scene = mi.load_dict(d)
+        for k in range(batches):
+            img = np.asarray(mi.render(scene, spp=per, seed=int(seed) * 1000003 + start * 101 + k),
+                             dtype=np.float64).reshape(-1)
+            for c, (b, side) in enumerate(group):
+                vals[0 if side == "up" else 1, b, k] = img[c]
+    omega = np.array([_bin_projected_solid_angle(edges[b], edges[b + 1]) for b in range(bins)])
+    mean = vals.mean(axis=2) / omega
+    err = vals.std(axis=2, ddof=1) / np.sqrt(batches) / omega
+    return SlabBTDF(theta_in_deg=float(theta_in_deg), theta_deg=0.5 * (edges[1:] + edges[:-1]), edges_deg=edges,
+                    reflected=mean[0], transmitted=mean[1], reflected_err=err[0], transmitted_err=err[1],
+                    spp=per * batches)

@@ -181,6 +181,10 @@ class TextureSetSpec:
     ``normal.exr`` (RGB, tangent space), ``translucency.exr`` (RGB), the shared ``thickness.exr``
     (Y, mm) and, optionally, ``back_albedo.exr``, ``back_normal.exr``, ``back_translucency.exr``
     (missing back maps copy the front); see :mod:`scenes.textures` for every convention.
+
+    ``material``: a leaf material file (TOML, written by ``canopy material fit``; relative to the scene
+    file) for the leaves' optics in both renderers; by default the species' bundled material
+    (:func:`scenes.leaf_material.species_material`).
     """
 
     procedural: bool = True
@@ -188,6 +192,7 @@ class TextureSetSpec:
     seed: int = 1
     resolution: int = 512
     directory: str | None = None
+    material: str | None = None
 
 
 @dataclass
@@ -304,6 +309,16 @@ class Scene:
 
         return bark_textures_for(self.bark_textures, self.base_dir, mean_albedo=self.bark_albedo)
 
+    def leaf_material(self):
+        """The :class:`scenes.leaf_material.LeafMaterial` of the scene's leaves: the file named by
+        ``[leaf_textures] material`` (relative to the scene file), else the species' own."""
+        from scenes.leaf_material import load_material, species_material
+
+        if self.leaf_textures.material is None:
+            return species_material(self.leaf_textures.species)
+        path = Path(self.leaf_textures.material)
+        return load_material(path if path.is_absolute() else Path(self.base_dir) / path)
+
     def bark_reflectance(self) -> np.ndarray:
         """The bark's mean diffuse reflectance (RGB): the mean of :meth:`bark_texture_set`'s albedo map."""
         return self.bark_texture_set().mean_albedo
@@ -336,6 +351,9 @@ class Scene:
                 raise CanopyError(f"scene '{self.name}': leaves[{i}] has size {leaf.width} x {leaf.length}; "
                                   f"both must be > 0")
             leaf.frame()
+        if self.leaf_textures.material is not None and not isinstance(self.leaf_textures.material, str):
+            raise CanopyError(f"scene '{self.name}': leaf_textures.material must be a file name (string), got "
+                              f"{self.leaf_textures.material!r}")
         if self.leaf_textures.resolution < 4:
             raise CanopyError(f"scene '{self.name}': leaf_textures.resolution must be at least 4")
         from scenes.bark import BARK_SPECIES

@@ -14,13 +14,15 @@ import pytest
 F0 = lambda n: ((n - 1.0) / (n + 1.0)) ** 2  # noqa: E731
 
 
-def random_walk_slab(sigma_a, sigma_s, d, ior, g=0.0, *, photons=400_000, seed=0, max_events=200_000):
+def random_walk_slab(sigma_a, sigma_s, d, ior, g=0.0, *, photons=400_000, seed=0, max_events=200_000,
+                     exit_cosines=None):
     """Total ``(R, T, R_err, T_err)`` at normal incidence by an analog random walk (independent of Mitsuba).
 
     Entry: the specular part ``F0`` is added deterministically, the rest enters (no refraction at
     normal incidence). Free paths ``-ln(u) / sigma_t``; at a face the photon is reflected with the
     internal Fresnel reflectance (total internal reflection included) else escapes; at an interaction
-    it survives with probability ``albedo`` and takes a Henyey-Greenstein direction.
+    it survives with probability ``albedo`` and takes a Henyey-Greenstein direction. ``exit_cosines``:
+    a list that collects the cosines (in air) of the transmitted photons' exit directions.
     """
     rng = np.random.default_rng(seed)
     st = sigma_a + sigma_s
@@ -47,6 +49,9 @@ def random_walk_slab(sigma_a, sigma_s, d, ior, g=0.0, *, photons=400_000, seed=0
         top = zn[oi] < 0.0
         r_hit[idx[oi[~refl & top]]] = 1.0
         t_hit[idx[oi[~refl & ~top]]] = 1.0
+        if exit_cosines is not None:  # the refracted exit direction's cosine in air (Snell)
+            esc = ~refl & ~top
+            exit_cosines.append(np.sqrt(np.clip(1.0 - ior * ior * (1.0 - c[esc] ** 2), 0.0, 1.0)))
         rr = oi[refl]
         z[rr] = np.where(top[refl], 0.0, d)  # memoryless: restart the free path on the face
         mu[rr] = -mu[rr]
@@ -126,12 +131,13 @@ def test_default_leaves_path_traced(mitsuba_variant, capsys):
         for mode in ("rgb", "510nm"):
             sa, ss = (np.atleast_1d(v) for v in m.coefficients(mode))
             ta, ts = (np.atleast_1d(v) for v in m.coefficients(mode, model="transport"))
+            tg = m.phase_g("transport")
             R_t, T_t = (np.atleast_1d(v) for v in m.targets(mode))
             labels = "RGB" if mode == "rgb" else ["510"]
             for k, ch in enumerate(labels):
                 Rm, Tm = (float(v) for v in multipole_rt_total(sa[k], ss[k], m.thickness_mm, m.ior, m.g))
                 pm = slab_rt(float(sa[k]), float(ss[k]), m.thickness_mm, m.ior, m.g, spp=1 << 13, seed=5)
-                pt = slab_rt(float(ta[k]), float(ts[k]), m.thickness_mm, m.ior, m.g, spp=1 << 15, seed=6 + k)
+                pt = slab_rt(float(ta[k]), float(ts[k]), m.thickness_mm, m.ior, tg, spp=1 << 15, seed=6 + k)
                 assert abs(pt.R - R_t[k]) < 4 * pt.R_err + 1e-3 and abs(pt.T - T_t[k]) < 4 * pt.T_err + 1e-3, (name, ch, pt)
                 lines.append(f"{name:9s} {ch:3s} target R={R_t[k]:.4f} T={T_t[k]:.4f} | multipole coeffs: model "
                              f"R={Rm:.4f} T={Tm:.4f}, path traced R={pm.R:.4f} T={pm.T:.4f} | transport coeffs "
@@ -140,7 +146,8 @@ def test_default_leaves_path_traced(mitsuba_variant, capsys):
         print("\nslab R/T at normal incidence, default thickness:\n  " + "\n  ".join(lines))
 
 
-def test_transport_coefficients_refit_by_adding_doubling():
+@pytest.mark.parametrize("model", ["transport", "transport-isotropic"])
+def test_transport_coefficients_refit_by_adding_doubling(model):
     iad = pytest.importorskip("iadpython")
     from scipy.optimize import least_squares
 
@@ -148,13 +155,84 @@ def test_transport_coefficients_refit_by_adding_doubling():
 
     for m in LEAF_MATERIALS.values():
         for mode in ("rgb", "510nm"):
-            ta, ts = (np.atleast_1d(v) for v in m.coefficients(mode, model="transport"))
+            ta, ts = (np.atleast_1d(v) for v in m.coefficients(mode, model=model))
             R_t, T_t = (np.atleast_1d(v) for v in m.targets(mode))
             for k in range(len(ta)):
                 def resid(p):
                     sa, ss = np.exp(p)
-                    smp = iad.Sample(a=ss / (sa + ss), b=(sa + ss) * m.thickness_mm, g=m.g, n=m.ior, n_above=1.0,
+                    smp = iad.Sample(a=ss / (sa + ss), b=(sa + ss) * m.thickness_mm, g=m.phase_g(model), n=m.ior, n_above=1.0,
                                      n_below=1.0, quad_pts=32)
                     return np.array([float(v) for v in smp.rt()[:2]]) - [R_t[k], T_t[k]]
                 sol = least_squares(resid, np.log([ta[k] * 1.3, ts[k] * 0.7]), xtol=1e-13, ftol=1e-13)
                 np.testing.assert_allclose(np.exp(sol.x), [ta[k], ts[k]], rtol=3e-4)
+
+
+# ----------------------------------------------------------------------------------------------------
+# the forward-peaked leaf medium: no see-through beam, near-Lambertian transmission
+
+
+def test_transport_media_have_no_see_through_beam():
+    """At normal incidence the unscattered transmittance exp(-(sigma_a + sigma_s) d) is at most 1 % of
+    the total T, in every channel of every species (the g = 0 ablation: most of the green)."""
+    from scenes.leaf_material import LEAF_MATERIALS
+
+    for m in LEAF_MATERIALS.values():
+        for mode in ("rgb", "510nm"):
+            sa, ss = (np.atleast_1d(v) for v in m.coefficients(mode, model="transport"))
+            T = np.atleast_1d(m.targets(mode)[1])
+            ballistic = np.exp(-(sa + ss) * m.thickness_mm) / T  # independent of unscattered_fraction
+            assert np.all(ballistic <= 0.01), (m.species, mode, ballistic)
+            np.testing.assert_allclose(np.atleast_1d(m.unscattered_fraction(mode)), ballistic, rtol=1e-12)
+        assert m.unscattered_fraction("rgb", "transport-isotropic")[1] > 0.5
+
+
+def _green(model="transport"):
+    from scenes.leaf_material import leaf_material
+
+    m = leaf_material("broadleaf")
+    sa, ss = (float(np.atleast_1d(v)[1]) for v in m.coefficients("rgb", model=model))
+    return sa, ss, m.thickness_mm, m.ior, m.phase_g(model)
+
+
+@pytest.mark.parametrize("theta_in", [0.0, 30.0, 60.0])
+def test_slab_btdf_is_near_lambertian_like_measured_leaves(mitsuba_variant, theta_in):
+    """Walter-Shea & Norman 1991: measured leaf transmission is close to Lambertian. The transport
+    medium's transmitted radiance over view zenith 0-60 degrees stays within +-25 % of its mean."""
+    from reference.slab import slab_btdf
+
+    b = slab_btdf(*_green(), theta_in, spp=1 << 15, bins=6, seed=int(theta_in))
+    view = b.theta_deg < 60.0
+    t = b.transmitted[view]
+    assert np.all(b.transmitted_err[view] < 0.1 * t.mean()), b.transmitted_err  # resolves the +-25 % band
+    assert np.all(np.abs(t / t.mean() - 1.0) <= 0.25), (theta_in, t / t.mean())
+
+
+def test_slab_btdf_of_the_isotropic_ablation_shows_the_beam(mitsuba_variant):
+    """With g = 0 the refracted sun direction carries a beam: at 30 degrees incidence the bin holding
+    the exit direction is several times the mean of the others (the see-through leaf)."""
+    from reference.slab import slab_btdf
+
+    b = slab_btdf(*_green("transport-isotropic"), 30.0, spp=1 << 14, bins=6, seed=2)
+    peak = b.transmitted[2]  # 30-45 degrees: holds the exit direction (30 degrees, parallel faces)
+    others = np.delete(b.transmitted[:4], 2)
+    assert peak > 3.0 * others.mean(), b.transmitted
+
+
+def test_slab_btdf_agrees_with_the_random_walk_per_angle(mitsuba_variant):
+    """Normal incidence: the transmitted radiance per zenith bin against the NumPy walk's histogram of
+    exit directions (independent of Mitsuba), and the totals against slab_rt's targets."""
+    from reference.slab import slab_btdf
+
+    sa, ss, d, n, g = _green()
+    b = slab_btdf(sa, ss, d, n, g, 0.0, spp=1 << 15, bins=6, seed=5)
+    cos = []
+    R, T, _, _ = random_walk_slab(sa, ss, d, n, g, photons=300_000, seed=7, exit_cosines=cos)
+    theta = np.degrees(np.arccos(np.concatenate(cos)))
+    counts, _ = np.histogram(theta, bins=b.edges_deg)
+    F0_n = F0(n)
+    walk = (1.0 - F0_n) * counts / 300_000 / b.projected_solid_angle
+    walk_err = (1.0 - F0_n) * np.sqrt(np.maximum(counts, 1)) / 300_000 / b.projected_solid_angle
+    view = b.theta_deg < 75.0
+    z = np.abs(b.transmitted - walk)[view] / np.hypot(b.transmitted_err, walk_err)[view]
+    assert np.all(z < 4.0), (b.transmitted, walk, z)
+    assert abs(b.T - T) < 0.012, (b.T, T)
