@@ -68,6 +68,10 @@ COMPARISONS = (
     ("(a') diffusion, same medium: per-direction multipole", "multipole", "reference-multipole"),
     ("(b) HL2 projection: 3 coefficients vs per-direction", "hl2-rgb-numpy", "multipole"),
     ("(c) Lambertian baseline", "lambertian", "reference"),
+    # the ablation: against the reference's earlier isotropic medium (g = 0; a leaf one can see the sun
+    # through), so that the old numbers stay reproducible beside the new ones
+    ("ablation: thesis against the g = 0 reference", "hl2-510nm", "reference-isotropic"),
+    ("ablation: per-direction multipole against the g = 0 reference", "multipole", "reference-isotropic"),
 )
 _LUM = np.array([0.2126, 0.7152, 0.0722])
 _TOLERANCE = 0.03
@@ -81,7 +85,9 @@ _MAP_STOPS = 2.0
 #: the summary's label of each comparison (thresholds and the report use it)
 SUMMARY_LABELS = {"hl2-510nm": "thesis", "hl2-rgb": "rgb", "multipole": "multipole",
                   "multipole vs reference-multipole": "multipole_same_medium",
-                  "hl2-rgb-numpy vs multipole": "projection", "lambertian": "lambertian"}
+                  "hl2-rgb-numpy vs multipole": "projection", "lambertian": "lambertian",
+                  "hl2-510nm vs reference-isotropic": "thesis_g0_reference",
+                  "multipole vs reference-isotropic": "multipole_g0_reference"}
 
 
 def score_key(key: str, against: str) -> str:
@@ -116,6 +122,11 @@ class LeafStudy:
     slab_spp: int = 1 << 16
     grid: int = 256
     thresholds: tuple = ()
+    #: also path trace the g = 0 medium (``model="transport-isotropic"``), for the ablation rows
+    ablation: bool = True
+    #: sun zenith angles (deg) of the slab BRDF / BTDF plot (:func:`reference.slab.slab_btdf`)
+    btdf_incidence_deg: tuple = (0.0, 30.0, 60.0)
+    btdf_spp: int = 1 << 15
 
 
 #: Bounds on what the approximations reach, measured by the quick study on the CPU box (llvm_ad_rgb,
@@ -148,7 +159,7 @@ _FULL_THRESHOLDS = tuple(Threshold("projection relmse_mean", max=1.5) if t.metri
                          for t in _QUICK_THRESHOLDS)
 
 QUICK_LEAF_STUDY = LeafStudy(
-    resolution=32, spp=2048,
+    resolution=32, spp=2048, ablation=False, btdf_incidence_deg=(30.0,), btdf_spp=1 << 13,
     directions=((60.0, 30.0, "front"), (15.0, 200.0, "front"), (45.0, 120.0, "back"), (8.0, 300.0, "back")),
     slab_thickness_mm=(0.1, 0.17, 0.3), slab_spp=1 << 14, grid=128, thresholds=_QUICK_THRESHOLDS)
 #: 64 x 64 texels (1.4 x 1.9 mm), 16 directions, 8192 spp: about 2 % noise per texel; about 15 minutes on
@@ -271,8 +282,57 @@ def _slab_table(study: LeafStudy, progress) -> dict:
     return {"rows": rows, "channel": "G", "model": "multipole-fitted sigma"}
 
 
+def _btdf_table(study: LeafStudy, material) -> dict:
+    """The reference medium's slab BRDF and BTDF (green, the study's species, rough faces of the
+    material's roughness), per incidence of :attr:`LeafStudy.btdf_incidence_deg`, beside a Lambertian
+    transmitter of the same total (T / pi)."""
+    from reference.slab import slab_btdf
+
+    sa, ss = (float(np.atleast_1d(v)[1]) for v in material.coefficients("rgb", model="transport"))
+    rows = []
+    for k, th in enumerate(study.btdf_incidence_deg):
+        b = slab_btdf(sa, ss, material.thickness_mm, material.ior, material.phase_g("transport"), float(th),
+                      roughness=float(material.roughness), spp=study.btdf_spp, bins=9, seed=31 + k)
+        rows.append({"theta_in_deg": float(th), "theta_deg": b.theta_deg.tolist(), "reflected": b.reflected.tolist(),
+                     "transmitted": b.transmitted.tolist(), "reflected_err": b.reflected_err.tolist(),
+                     "transmitted_err": b.transmitted_err.tolist(), "R": b.R, "T": b.T,
+                     "lambertian_T": b.T / math.pi})
+    return {"rows": rows, "channel": "G", "g": material.phase_g("transport"), "roughness": float(material.roughness)}
+
+
 # ----------------------------------------------------------------------------------------------------
 # pictures
+
+
+def _btdf_plot(out: Path, btdf: dict) -> dict[str, str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from scenes.atomic import atomic_path
+
+    if not btdf["rows"]:
+        return {}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for r in btdf["rows"]:
+        th = np.asarray(r["theta_deg"])
+        for ax, key in ((axes[0], "reflected"), (axes[1], "transmitted")):
+            ax.errorbar(th, r[key], yerr=2 * np.asarray(r[f"{key}_err"]), fmt="-o", ms=3,
+                        label=f"sun at {r['theta_in_deg']:g} deg")
+        axes[1].axhline(r["lambertian_T"], ls=":", color="grey", lw=0.8)
+    axes[0].set_yscale("log")
+    axes[0].set_title(f"reflected (cuticle Beckmann {btdf['roughness']:g}: specular peak)", fontsize=9)
+    axes[1].set_title(f"transmitted (HG g = {btdf['g']:g}); dotted: Lambertian T / pi", fontsize=9)
+    for ax in axes:
+        ax.set_xlabel("view zenith from the normal, own side (deg)")
+        ax.set_ylabel(f"radiance per unit irradiance (1/sr, {btdf['channel']})")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(out / "slab_btdf.png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return {"slab_btdf": "slab_btdf.png"}
 
 
 def _png(path: Path, rgb: np.ndarray) -> str:
@@ -346,6 +406,8 @@ def _plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
 def _summary(rows: list[dict]) -> dict[str, float]:
     out: dict[str, float] = {}
     for key, label in SUMMARY_LABELS.items():
+        if key not in rows[0]["scores"]:
+            continue
         for metric in ("relmse", "flip_ldr", "ciede2000_mean", "within_3pct"):
             vals = [r["scores"][key][metric] for r in rows]
             out[f"{label} {metric}_mean"] = float(np.mean(vals))
@@ -384,11 +446,13 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         if progress is not None:
             progress(f"leaf {tag}: reference", k, n_dir)
         t = time.perf_counter()
-        (ref, var), (ref_mp, var_mp) = (
-            render_volume_leaf(textures, material, sun_direction=l, width=study.resolution, height=study.resolution,
-                               spp=study.spp, camera=f"orthographic-{seen}", estimator="boundary-nee", mesh=mesh,
-                               model=model, seed=study.seed * 7919 + 1000 * j + k)
-            for j, model in enumerate(("transport", "multipole")))
+        models = ("transport", "multipole") + (("transport-isotropic",) if study.ablation else ())
+        refs = [render_volume_leaf(textures, material, sun_direction=l, width=study.resolution,
+                                   height=study.resolution, spp=study.spp, camera=f"orthographic-{seen}",
+                                   estimator="boundary-nee", mesh=mesh, model=model,
+                                   seed=study.seed * 7919 + 1000 * j + k)
+                for j, model in enumerate(models)]
+        (ref, var), (ref_mp, var_mp) = refs[:2]
         timings["reference"] += time.perf_counter() - t
         t = time.perf_counter()
         images = {
@@ -402,8 +466,12 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         timings["numpy"] += time.perf_counter() - t
         images["reference"], images["reference-multipole"] = ref, ref_mp
         variances = {"reference": var, "reference-multipole": var_mp}
+        if study.ablation:
+            images["reference-isotropic"], variances["reference-isotropic"] = refs[2]
         scores, maps = {}, {}
         for _, key, against in COMPARISONS:
+            if against not in images:
+                continue
             name = score_key(key, against)
             scores[name], maps[name] = _score(images[against], images[key], variances.get(against),
                                               study.spp - 1 if against in variances else None, interior)
@@ -413,8 +481,10 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         def save(name: str, rgb: np.ndarray) -> str:  # noqa: B023 (used within this iteration only)
             return str(Path(_png(d / tag / f"{name}.png", rgb)).relative_to(out_dir))
 
-        for key in ("reference", "reference-multipole", "hl2-510nm", "hl2-rgb", "multipole", "lambertian"):
-            files[key] = save(key, tonemap(images[key], scale=s))
+        for key in ("reference", "reference-multipole", "reference-isotropic", "hl2-510nm", "hl2-rgb", "multipole",
+                    "lambertian"):
+            if key in images:
+                files[key] = save(key, tonemap(images[key], scale=s))
         write_exr(d / tag / "reference.exr", ref)
         write_exr(d / tag / "reference_variance.exr", var, channels=("var.R", "var.G", "var.B"))
         write_exr(d / tag / "hl2-510nm.exr", images["hl2-510nm"])
@@ -430,7 +500,11 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     t = time.perf_counter()
     slab = _slab_table(study, None)
     timings["slab"] = time.perf_counter() - t
+    t = time.perf_counter()
+    btdf = _btdf_table(study, material)
+    timings["btdf"] = time.perf_counter() - t
     plots = _plots(d, rows, slab)
+    plots.update(_btdf_plot(d, btdf))
     summary = _summary(rows)
     default = next(r for r in slab["rows"] if r["kind"] == "default" and r["species"] == study.species)
     for key in ("T", "R"):
@@ -445,11 +519,14 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     return {
         "study": {"species": study.species, "seed": study.seed, "resolution": study.resolution, "spp": study.spp,
                   "texel_mm": [textures.size_mm[0] / study.resolution, textures.size_mm[1] / study.resolution],
-                  "directions": len(study.directions), "estimator": "boundary-nee", "grid": study.grid},
+                  "directions": len(study.directions), "estimator": "boundary-nee", "grid": study.grid,
+                  "reference_medium": f"transport: HG g = {material.phase_g('transport'):g} "
+                                      f"(ablation g = 0: {'rendered' if study.ablation else 'not rendered'})"},
         "rows": rows,
         "summary": summary,
         "metrics": summary,
         "slab": slab,
+        "btdf": btdf,
         "plots": {k: f"leaf/{v}" for k, v in plots.items()},
         "thresholds": {th.metric: th.to_json() for th in study.thresholds},
         "failures": failures,

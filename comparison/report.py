@@ -160,7 +160,8 @@ def _leaf_html(leaf: dict) -> str:
         + "".join(f"<td class=num>{_fmt(m.get(SUMMARY_LABELS[score_key(key, against)] + ' ' + k))}</td>"
                   for k in ("relmse_mean", "flip_ldr_mean", "ciede2000_mean_mean", "within_3pct_mean",
                             "luminance_ratio_median"))
-        + "</tr>" for name, key, against in COMPARISONS)
+        + "</tr>" for name, key, against in COMPARISONS
+        if m.get(SUMMARY_LABELS[score_key(key, against)] + " relmse_mean") is not None)
     th_rows = "".join(f"<tr><td>{e(k)}</td><td class=num>{_fmt(m.get(k))}</td><td>"
                       + e(" and ".join(f"{'≤' if b == 'max' else '≥'} {x:g}" for b, x in v.items())) + "</td></tr>"
                       for k, v in leaf["thresholds"].items())
@@ -168,7 +169,7 @@ def _leaf_html(leaf: dict) -> str:
     for r in leaf["rows"]:
         sc = r["scores"]
         imgs = "".join(f"<figure><img class=px src='{e(r['images'][k])}'><figcaption>{e(k)}</figcaption></figure>"
-                       for k in ("reference", "reference-multipole", "hl2-510nm", "hl2-510nm_relerr", "hl2-510nm_flip", "multipole",
+                       for k in ("reference", "reference-multipole", "reference-isotropic", "hl2-510nm", "hl2-510nm_relerr", "hl2-510nm_flip", "multipole",
                                  "multipole_relerr", "lambertian_relerr") if k in r["images"])
         nums = " · ".join(f"{e(k)}: relMSE {_fmt(v['relmse'])}, FLIP {_fmt(v['flip_ldr'])}, ΔE {_fmt(v['ciede2000_mean'])}, "
                           f"within 3 % {v['within_3pct']:.1%}, ratio {v['luminance_ratio']:.2f}"
@@ -189,7 +190,7 @@ def _leaf_html(leaf: dict) -> str:
 <p>{e(st['species'])} leaf (seed {st['seed']}), {st['resolution']}x{st['resolution']} texels of
 {st['texel_mm'][0]:.2f} x {st['texel_mm'][1]:.2f} mm, one texel per pixel, orthographic camera on the unlit side, sun of unit
 irradiance from {st['directions']} directions; reference: volume leaf (grid {st['grid']}), {st['spp']} spp,
-{e(st['estimator'])} estimator. Each row compares one approximation (thesis section 3.5; decomposition (a)-(d) in
+{e(st['estimator'])} estimator, medium {e(st.get('reference_medium', 'transport'))}. Each row compares one approximation (thesis section 3.5; decomposition (a)-(d) in
 comparison/leaf_study.py). "Area within 3 %": leaf texels whose transmitted luminance is within 3 % of the
 reference (thesis section 3.5.3's claim); the noise ceiling is what a perfect model would score against this
 reference's Monte Carlo noise (mean {_fmt(m.get('noise_ceiling_mean'))}). Failures: {e('; '.join(leaf['failures']) or 'none')}.</p>
@@ -199,6 +200,10 @@ reference's Monte Carlo noise (mean {_fmt(m.get('noise_ceiling_mean'))}). Failur
 <h3>Multipole totals against the path-traced slab (same coefficients: {e(leaf['slab']['model'])}, {e(leaf['slab']['channel'])})</h3>
 <table><tr><th>species</th><th>row</th><th>d (mm)</th><th>R multipole</th><th>R path traced</th><th>T multipole</th>
 <th>T path traced</th><th>T ratio</th></tr>{slab_rows}</table>
+<h3>The reference medium's slab BRDF and BTDF</h3><p class=small>Path traced infinite slab of the study's
+material (green, rough faces), azimuthally averaged, per unit irradiance (reference.slab.slab_btdf): measured
+leaves transmit close to Lambertian (Walter-Shea &amp; Norman 1991). Totals: {e(', '.join(
+    f"sun {r['theta_in_deg']:g}°: R {r['R']:.3f}, T {r['T']:.3f}" for r in leaf.get('btdf', {}).get('rows', [])))}.</p>
 <h3>Per direction (error maps: log2 of real-time / reference, red = brighter, blue = darker, ±2 stops)</h3>
 {''.join(dir_rows)}</div>"""
 

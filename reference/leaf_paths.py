@@ -51,6 +51,18 @@ about 2 (~100 x fewer samples for the same noise) at about the same cost per sam
 samples/s on the 2-core CPU box); the leaf-averaged radiance agrees with ``volpath`` within their
 combined noise, for transmitted and for reflected light (``tests/test_leaf_paths.py``).
 
+The forward-peaked medium costs noise
+-------------------------------------
+With the default transport medium (Henyey-Greenstein g = 0.9, sigma_s ~ 93 /mm, optical depth 16;
+:mod:`scenes.leaf_material`) the same set-up gives a per-sample relative standard deviation of about
+12 (green; 27 % per texel at 2048 spp, against 4.6 % for the isotropic medium at the same cost): the
+connection's phase function ``f_v`` ranges over a factor of ~7,000 between the forward and backward
+directions, and both it and the sun's refraction lobe are narrow, so only the rare vertices whose
+direction of travel lies near the refracted sun direction carry most of the estimate. Adding phase
+sampling towards the lit face as a second, MIS-weighted strategy (balance heuristic) was tried: 4 %
+less noise at twice the cost, not kept. A light sub-path of more than one vertex (bidirectional path
+tracing) is what would help; until then, more samples (the GPU) are the remedy.
+
 Ray offsets
 -----------
 Mitsuba offsets rays spawned at a surface by ``(1 + max_i |p_i|) 8.94e-5`` scene units, which at the
