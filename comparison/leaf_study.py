@@ -124,37 +124,42 @@ class LeafStudy:
     thresholds: tuple = ()
     #: also path trace the g = 0 medium (``model="transport-isotropic"``), for the ablation rows
     ablation: bool = True
+    #: samples per pixel of the forward-peaked reference (None: ``spp``); it is ~10 x noisier per sample
+    #: than the two g = 0 media (reference/leaf_paths.py), so a GPU run gives it more
+    transport_spp: int | None = None
     #: sun zenith angles (deg) of the slab BRDF / BTDF plot (:func:`reference.slab.slab_btdf`)
     btdf_incidence_deg: tuple = (0.0, 30.0, 60.0)
     btdf_spp: int = 1 << 15
 
 
 #: Bounds on what the approximations reach, measured by the quick study on the CPU box (llvm_ad_rgb,
-#: 32x32 texels, 2048 spp, 2026-12-13), with headroom for Monte Carlo noise; a change of the shader,
-#: the bake, the tint, the material fit or the reference moves them out. Measured: thesis relMSE 0.56,
-#: CIEDE2000 17.6 (FLIP 0.89 over the leaf: saturated at this level of error, so not gated),
-#: luminance ratio 1.62 (the HL2 leaf is brighter than the path-traced one seen along the
-#: normal); HL2 projection against the per-direction multipole relMSE 0.24, ratio 1.12; the
-#: per-direction multipole 2.67 x the reference (a Lambertian exit of T / pi against a medium that
-#: transmits two thirds of its green light unscattered, away from the camera), and 2.32 x the volume
-#: path traced with the multipole's own sigma (optical depth 1.7, single-scattering albedo 0.52: too
-#: thin and too absorbing for diffusion); the path-traced slab transmits 1.88 x the multipole's total
-#: T with the same sigma, mostly unscattered.
+#: 32x32 texels, 2048 spp, 4 directions, 2026-12-18) against the forward-peaked reference (HG g = 0.9;
+#: its Monte Carlo noise is ~27 % per texel here, ~1.5 % on a leaf mean), with headroom for that noise;
+#: a change of the shader, the bake, the tint, the material fit or the reference moves them out.
+#: Measured: thesis relMSE 0.24, CIEDE2000 9.8 (FLIP 0.60 over the leaf: not gated), luminance ratio
+#: 0.60 (the 510 nm bake tinted by the translucency map is darker than the path-traced leaf); HL2
+#: projection against the per-direction multipole relMSE 0.24, ratio 1.12; the per-direction multipole
+#: 0.98 x the reference (against the g = 0 reference it was 2.67 x: that excess was the isotropic
+#: medium's see-through beam leaving away from the camera, not the diffusion model), and 2.32 x the
+#: volume path traced with the multipole's own sigma (optical depth 1.7, single-scattering albedo
+#: 0.52: too thin and too absorbing for diffusion); the path-traced slab transmits 1.88 x the
+#: multipole's total T with the same sigma, mostly unscattered.
 _QUICK_THRESHOLDS = (
-    Threshold("thesis relmse_mean", max=1.2),
-    Threshold("thesis ciede2000_mean_mean", max=24.0),
-    Threshold("thesis luminance_ratio_median", min=1.1, max=2.4),
+    Threshold("thesis relmse_mean", max=0.5),
+    Threshold("thesis ciede2000_mean_mean", max=14.0),
+    Threshold("thesis luminance_ratio_median", min=0.45, max=0.75),
     Threshold("projection relmse_mean", max=0.5),
     Threshold("projection luminance_ratio_median", min=0.9, max=1.35),
-    Threshold("multipole luminance_ratio_median", min=2.0, max=3.4),
-    Threshold("multipole_same_medium luminance_ratio_median", min=1.7, max=3.0),
+    Threshold("multipole luminance_ratio_median", min=0.8, max=1.2),
+    Threshold("multipole_same_medium luminance_ratio_median", min=1.8, max=2.9),
     Threshold("slab T_path/T_multipole", min=1.6, max=2.2),
 )
 
-#: The full study adds normal and 5-10 degree grazing suns. Measured (CPU box, llvm_ad_rgb, 64x64 texels,
-#: 8192 spp, 16 directions, 2026-12-13): thesis relMSE 0.67, luminance ratio 1.49; HL2
-#: projection relMSE 0.61 (3.6-5.3 at 5 degrees: the three lobes cannot follow the grazing falloff),
-#: ratio 1.01; multipole ratio 2.50, same medium 2.07; slab 1.87. Only the projection's bound differs.
+#: The full study adds normal and 5-10 degree grazing suns. Measured against the g = 0 reference (CPU
+#: box, llvm_ad_rgb, 64x64 texels, 8192 spp, 16 directions, 2026-12-13): HL2 projection relMSE 0.61
+#: (3.6-5.3 at 5 degrees: the three lobes cannot follow the grazing falloff), ratio 1.01; the
+#: projection does not involve the reference, so its bound stands. The rest are the quick study's
+#: bounds until the full study has run against the forward-peaked reference (docs/leaf-study.md).
 _FULL_THRESHOLDS = tuple(Threshold("projection relmse_mean", max=1.5) if t.metric == "projection relmse_mean" else t
                          for t in _QUICK_THRESHOLDS)
 
@@ -417,42 +422,120 @@ def _summary(rows: list[dict]) -> dict[str, float]:
     return out
 
 
-def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, progress=None) -> dict:
+_MODEL_OF = {"reference": "transport", "reference-multipole": "multipole", "reference-isotropic": "transport-isotropic"}
+
+
+def direction_tag(elevation_deg: float, azimuth_deg: float, side: str) -> str:
+    """The name of one sun direction's row and picture folder."""
+    return f"{side}-e{elevation_deg:g}-a{azimuth_deg:g}"
+
+
+def study_leaf(study: LeafStudy):
+    """``(textures, material, volume mesh)`` of the study's leaf."""
+    from reference.leaf import volume_leaf_mesh
+    from scenes.leaf_material import leaf_material
+    from scenes.textures import generate_leaf_textures
+
+    textures = generate_leaf_textures(seed=study.seed, resolution=study.resolution, species=study.species)
+    return textures, leaf_material(study.species), volume_leaf_mesh(textures, grid=study.grid)
+
+
+def _direction_references(study: LeafStudy, textures, material, mesh, k: int) -> dict:
+    """The path-traced references of direction ``k``: ``{model: (mean, variance), "spp": {model: spp}}``
+    for the transport medium, the multipole's and (with ``study.ablation``) the g = 0 medium. Seeded by
+    the study's seed, the direction and the model, so a run elsewhere (the GPU) gives the same images
+    as one here, up to the variant's floating point."""
+    from reference.leaf import render_volume_leaf
+
+    elev, azim, side = study.directions[k]
+    l = sun_vector(elev, azim, side)
+    seen = "back" if side == "front" else "front"
+    models = ("transport", "multipole") + (("transport-isotropic",) if study.ablation else ())
+    out: dict = {"spp": {}}
+    for j, model in enumerate(models):
+        spp = int(study.transport_spp or study.spp) if model == "transport" else int(study.spp)
+        out[model] = render_volume_leaf(textures, material, sun_direction=l, width=study.resolution,
+                                        height=study.resolution, spp=spp, camera=f"orthographic-{seen}",
+                                        estimator="boundary-nee", mesh=mesh, model=model,
+                                        seed=study.seed * 7919 + 1000 * j + k)
+        out["spp"][model] = spp
+    return out
+
+
+def study_references(study: LeafStudy, *, progress=None) -> dict:
+    """Every direction's :func:`_direction_references`, keyed by :func:`direction_tag` (what
+    ``leaf_section(references=...)`` takes; :func:`save_references` writes it)."""
+    textures, material, mesh = study_leaf(study)
+    out = {}
+    for k, (elev, azim, side) in enumerate(study.directions):
+        if progress is not None:
+            progress(f"leaf {direction_tag(elev, azim, side)}: reference", k, len(study.directions))
+        out[direction_tag(elev, azim, side)] = _direction_references(study, textures, material, mesh, k)
+    return out
+
+
+def save_references(path: str | Path, refs: dict) -> Path:
+    """Write :func:`study_references`' output as one compressed ``.npz`` (float32 images)."""
+    import json as _json
+
+    from scenes.atomic import atomic_path
+
+    arrays = {"spp": np.frombuffer(_json.dumps({t: r["spp"] for t, r in refs.items()}).encode(), np.uint8)}
+    for tag, r in refs.items():
+        for model in r["spp"]:
+            arrays[f"{tag}|{model}|mean"] = np.asarray(r[model][0], np.float32)
+            arrays[f"{tag}|{model}|var"] = np.asarray(r[model][1], np.float32)
+    with atomic_path(path, suffix=".npz") as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    return Path(path)
+
+
+def load_references(path: str | Path) -> dict:
+    """Read :func:`save_references`' file back (float64 images)."""
+    import json as _json
+
+    with np.load(path) as z:
+        spp = _json.loads(bytes(z["spp"]).decode())
+        out = {tag: {"spp": s} for tag, s in spp.items()}
+        for key in z.files:
+            if key == "spp":
+                continue
+            tag, model, what = key.split("|")
+            pair = out[tag].setdefault(model, [None, None])
+            pair[0 if what == "mean" else 1] = z[key].astype(np.float64)
+    return {t: {m: (tuple(v) if m != "spp" else v) for m, v in r.items()} for t, r in out.items()}
+
+
+def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, progress=None,
+                 references: dict | None = None) -> dict:
     """Run the leaf experiment, write its pictures under ``out_dir/leaf/`` and return the report
-    section (``rows`` per direction, ``summary``, ``slab``, ``plots``, ``thresholds``, ``passed``)."""
+    section (``rows`` per direction, ``summary``, ``slab``, ``plots``, ``thresholds``, ``passed``).
+    ``references``: :func:`study_references` of this study rendered elsewhere (e.g. on a GPU,
+    benchmarks/gpu_leaf_references.py); by default they are rendered here."""
     from comparison.errormaps import diverging, heatmap
     from comparison.metrics import exposure_scale, tonemap
     from realtime.leaf_shading import hl2_maps
-    from reference.leaf import render_volume_leaf, volume_leaf_mesh
     from scenes.imageio import write_exr
-    from scenes.leaf_material import leaf_material
-    from scenes.textures import generate_leaf_textures
 
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
     d = out_dir / "leaf"
-    textures = generate_leaf_textures(seed=study.seed, resolution=study.resolution, species=study.species)
-    material = leaf_material(study.species)
+    textures, material, mesh = study_leaf(study)
     hl2 = hl2_maps(textures, material, "rgb")
     interior = _interior(textures.alpha)
-    mesh = volume_leaf_mesh(textures, grid=study.grid)
     rows = []
     timings = {"reference": 0.0, "realtime": 0.0, "numpy": 0.0}
     n_dir = len(study.directions)
     for k, (elev, azim, side) in enumerate(study.directions):
         l = sun_vector(elev, azim, side)
         seen = "back" if side == "front" else "front"
-        tag = f"{side}-e{elev:g}-a{azim:g}"
+        tag = direction_tag(elev, azim, side)
         if progress is not None:
             progress(f"leaf {tag}: reference", k, n_dir)
         t = time.perf_counter()
-        models = ("transport", "multipole") + (("transport-isotropic",) if study.ablation else ())
-        refs = [render_volume_leaf(textures, material, sun_direction=l, width=study.resolution,
-                                   height=study.resolution, spp=study.spp, camera=f"orthographic-{seen}",
-                                   estimator="boundary-nee", mesh=mesh, model=model,
-                                   seed=study.seed * 7919 + 1000 * j + k)
-                for j, model in enumerate(models)]
-        (ref, var), (ref_mp, var_mp) = refs[:2]
+        refs = references[tag] if references is not None else _direction_references(
+            study, textures, material, mesh, k)
+        (ref, var), (ref_mp, var_mp) = refs["transport"], refs["multipole"]
         timings["reference"] += time.perf_counter() - t
         t = time.perf_counter()
         images = {
@@ -466,15 +549,15 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         timings["numpy"] += time.perf_counter() - t
         images["reference"], images["reference-multipole"] = ref, ref_mp
         variances = {"reference": var, "reference-multipole": var_mp}
-        if study.ablation:
-            images["reference-isotropic"], variances["reference-isotropic"] = refs[2]
+        if "transport-isotropic" in refs:
+            images["reference-isotropic"], variances["reference-isotropic"] = refs["transport-isotropic"]
         scores, maps = {}, {}
         for _, key, against in COMPARISONS:
             if against not in images:
                 continue
             name = score_key(key, against)
-            scores[name], maps[name] = _score(images[against], images[key], variances.get(against),
-                                              study.spp - 1 if against in variances else None, interior)
+            dof = (refs["spp"].get(_MODEL_OF.get(against, ""), study.spp) - 1) if against in variances else None
+            scores[name], maps[name] = _score(images[against], images[key], variances.get(against), dof, interior)
         s = exposure_scale(ref)
         files = {}
 
@@ -518,6 +601,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     timings["total"] = time.perf_counter() - t0
     return {
         "study": {"species": study.species, "seed": study.seed, "resolution": study.resolution, "spp": study.spp,
+                  "transport_spp": int(study.transport_spp or study.spp),
                   "texel_mm": [textures.size_mm[0] / study.resolution, textures.size_mm[1] / study.resolution],
                   "directions": len(study.directions), "estimator": "boundary-nee", "grid": study.grid,
                   "reference_medium": f"transport: HG g = {material.phase_g('transport'):g} "

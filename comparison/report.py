@@ -88,7 +88,8 @@ def render_report(data: dict) -> str:
         parts.append(f"""
 <div class=exp id='{e(name)}'>
 <h2>{e(name)} — {status}</h2><p>{e(x.get('description', ''))}</p>
-<p>Reference: {ref['spp']} spp in {ref['passes']} passes, {e(ref['variant'])}, {ref['width']}x{ref['height']}.</p>
+<p>Reference: {ref['spp']} spp in {ref['passes']} passes, {e(ref['variant'])}, {ref['width']}x{ref['height']};
+leaf model {e(ref.get('leaf_model', 'lambert'))}.</p>
 <div class=row>
  <div>
   <div class=cmp>

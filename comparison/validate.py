@@ -201,8 +201,17 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
         images={k: str(Path(v).relative_to(out_dir)) for k, v in images.items()},
         timings_s=timings,
         reference={"spp": ref.spp, "passes": ref.passes, "variant": ref.variant, "width": width, "height": height,
-                   "tonemap_scale": scale},
+                   "tonemap_scale": scale, "leaf_model": _REFERENCE_LEAF_MODELS[ref_kwargs.get("leaf_model", "lambert")]},
     )
+
+
+#: what each reference leaf model is, for the report (reference.scene_dict.leaf_bsdf); the volume leaf
+#: with the forward-peaked medium is the leaf study's (comparison.leaf_study)
+_REFERENCE_LEAF_MODELS = {
+    "lambert": "lambert: two-sided Lambertian reflection and transmission of the texture maps",
+    "thesis": "thesis: back albedo on the back, Cook-Torrance on the front, Lambertian transmission of the "
+              "translucency map (what the real-time thesis shader with Lambertian translucency computes)",
+}
 
 
 def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, hooks: RenderHooks | None = None,
