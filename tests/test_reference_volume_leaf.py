@@ -167,8 +167,9 @@ def test_flat_leaf_volume_matches_the_slab(mitsuba_variant):
     shapes = volume_leaf_shapes(ts, mat, grid=8, heights="symmetric", mode="510nm", front_roughness=0.0,
                                 back_roughness=0.0)
     (R, T, _), (Re, Te, _) = _reciprocity_rt(shapes, spp=1 << 12, batches=16, seed=11)
-    ref = slab_rt(sa, ss, d, mat.ior, mat.g, spp=1 << 16, seed=12)
-    s = iad.Sample(a=ss / (sa + ss), b=(sa + ss) * d, g=mat.g, n=mat.ior, n_above=1.0, n_below=1.0, quad_pts=32)
+    g = mat.phase_g("transport")
+    ref = slab_rt(sa, ss, d, mat.ior, g, spp=1 << 16, seed=12)
+    s = iad.Sample(a=ss / (sa + ss), b=(sa + ss) * d, g=g, n=mat.ior, n_above=1.0, n_below=1.0, quad_pts=32)
     R_ad, T_ad = (float(v) for v in s.rt()[:2])
     assert abs(R - ref.R) < 4 * np.hypot(Re, ref.R_err) and abs(T - ref.T) < 4 * np.hypot(Te, ref.T_err), (R, T, ref)
     assert abs(R - R_ad) < 4 * Re + 5e-4 and abs(T - T_ad) < 4 * Te + 5e-4, (R, T, R_ad, T_ad)
@@ -206,7 +207,7 @@ def test_flat_leaf_volume_rgb_matches_adding_doubling(mitsuba_variant):
                          for b in range(8)])
         out[which] = (vals.mean(0), vals.std(0, ddof=1) / np.sqrt(8))
     for k in range(3):
-        s = iad.Sample(a=ss[k] / (sa[k] + ss[k]), b=(sa[k] + ss[k]) * d, g=mat.g, n=mat.ior, n_above=1.0,
+        s = iad.Sample(a=ss[k] / (sa[k] + ss[k]), b=(sa[k] + ss[k]) * d, g=mat.phase_g("transport"), n=mat.ior, n_above=1.0,
                        n_below=1.0, quad_pts=32)
         R_ad, T_ad = (float(v) for v in s.rt()[:2])
         (R, Re), (T, Te) = (out["R"][0][k], out["R"][1][k]), (out["T"][0][k], out["T"][1][k])
@@ -215,7 +216,8 @@ def test_flat_leaf_volume_rgb_matches_adding_doubling(mitsuba_variant):
 
 def test_ray_offset_bias_grows_away_from_the_origin(mitsuba_variant):
     """Why render_volume_leaf tiles (reference.leaf docstring): the same flat leaf measured 55 mm from
-    the origin transmits several per cent more than at the origin; 4 mm away (inside a default tile)
+    the origin transmits several per cent more than at the origin (7 % with the default medium); 4 mm away
+    (inside a default tile)
     the difference is within about 1 %. Common random numbers make the comparison sharp."""
     from reference.leaf import volume_leaf_shapes
     from scenes.leaf_material import leaf_material
@@ -227,7 +229,8 @@ def test_ray_offset_bias_grows_away_from_the_origin(mitsuba_variant):
     (R0, T0, _), _ = _reciprocity_rt(shapes, spp=1 << 11, batches=8, seed=5, meter_xy=(0.0, 0.0))
     (R4, T4, _), _ = _reciprocity_rt(shapes, spp=1 << 11, batches=8, seed=5, meter_xy=(0.0, 4.0))
     (R55, T55, _), _ = _reciprocity_rt(shapes, spp=1 << 11, batches=8, seed=5, meter_xy=(0.0, 55.0))
-    assert T55 / T0 > 1.04 and R55 / R0 < 0.985, (T55 / T0, R55 / R0)
+    # measured with the forward-peaked medium (HG g = 0.9): T55 / T0 = 1.069, R55 / R0 = 0.988
+    assert T55 / T0 > 1.04 and R55 / R0 < 0.993, (T55 / T0, R55 / R0)
     assert abs(T4 / T0 - 1) < 0.012 and abs(R4 / R0 - 1) < 0.008, (T4 / T0, R4 / R0)
 
 
@@ -284,4 +287,5 @@ def test_masked_texels_are_holes_showing_the_background(mitsuba_variant, tile_mm
                                      camera=camera, grid=(rows, cols), background=1.0, sun_irradiance=0.0,
                                      tile_mm=tile_mm, batches=4)
         np.testing.assert_allclose(mean[~inside], 1.0, rtol=0, atol=1e-6)
-        assert mean[inside].max() < 0.9 and mean[inside].mean() < 0.5, (camera, mean[inside].max())
+        # (16 spp of the forward-peaked medium: single pixels are noisy, so the 90th percentile)
+        assert np.quantile(mean[inside], 0.9) < 0.9 and mean[inside].mean() < 0.5, (camera, mean[inside].max())
