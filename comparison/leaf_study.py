@@ -309,13 +309,22 @@ def _btdf_table(study: LeafStudy, material) -> dict:
 # pictures
 
 
+def _save_figure(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    from scenes.atomic import atomic_path
+
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
 def _btdf_plot(out: Path, btdf: dict) -> dict[str, str]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from scenes.atomic import atomic_path
 
     if not btdf["rows"]:
         return {}
@@ -333,10 +342,7 @@ def _btdf_plot(out: Path, btdf: dict) -> dict[str, str]:
         ax.set_xlabel("view zenith from the normal, own side (deg)")
         ax.set_ylabel(f"radiance per unit irradiance (1/sr, {btdf['channel']})")
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    with atomic_path(out / "slab_btdf.png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    _save_figure(fig, out / "slab_btdf.png")
     return {"slab_btdf": "slab_btdf.png"}
 
 
@@ -351,8 +357,6 @@ def _plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from scenes.atomic import atomic_path
 
     files = {}
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
@@ -377,10 +381,7 @@ def _plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
     axes[1].set_ylabel("leaf area within 3 % of the reference")
     axes[1].set_ylim(0, 1)
     axes[1].legend(fontsize=6, loc="upper right")
-    fig.tight_layout()
-    with atomic_path(out / "error_vs_elevation.png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    _save_figure(fig, out / "error_vs_elevation.png")
     files["error_vs_elevation"] = "error_vs_elevation.png"
 
     sweep = [r for r in slab["rows"] if r["kind"] == "sweep" and r["multipole_valid"]]
@@ -396,10 +397,7 @@ def _plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
         ax.set_xlabel("slab thickness (mm)")
         ax.set_ylabel(f"total R, T ({slab['channel']}, same sigma)")
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        with atomic_path(out / "slab_sweep.png") as tmp:
-            fig.savefig(tmp, dpi=110, format="png")
-        plt.close(fig)
+        _save_figure(fig, out / "slab_sweep.png")
         files["slab_sweep"] = "slab_sweep.png"
     return files
 
