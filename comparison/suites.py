@@ -4,16 +4,9 @@ A threshold bounds one metric of :func:`comparison.metrics.compare_images` from 
 below (``min``). ``canopy validate`` exits non-zero when any experiment fails any threshold, so CI can
 gate on it.
 
-Quick suite thresholds
-----------------------
-The foundation's real-time shader and the reference share the same physics (Lambertian reflection
-and transmission, direct sun, unoccluded constant sky), so what remains is sampling: the reference's
-Monte Carlo noise at 256 spp, bilinear texture lookups without mipmaps against trilinear mipmapped
-ones, and the fractional opacity mask against a 4x4-supersampled alpha test. Measured at 256x256 and
-256 spp on llvm_ad_rgb (2-core CPU machine): relMSE 1.5e-4, PSNR 47 dB, SSIM 0.988, FLIP 0.0047,
-CIEDE2000 0.067, coverage mismatch 3.5e-4, noise-aware pass fraction 1.0. The bounds leave room for
-the extra noise of small test renders (64x64 at 128 spp) and sit below what a wrong render gives
-(translucency off: back-lit PSNR 16 dB, FLIP 0.17; texture v flipped: see tests/test_validate.py).
+The bundled suites are TOML files in ``comparison/suite_files/`` (``quick.toml``, ``full.toml``; the
+thresholds' measurements are commented there); :mod:`comparison.suite_file` reads and writes the format,
+and users pass their own with ``canopy validate --suite FILE.toml``.
 """
 
 from __future__ import annotations
@@ -22,7 +15,7 @@ from dataclasses import dataclass, field
 
 from scenes.errors import CanopyError
 
-__all__ = ["Threshold", "Experiment", "Suite", "SUITES", "get_suite"]
+__all__ = ["Threshold", "GoldenThresholds", "Experiment", "Suite", "SUITES", "get_suite"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +46,30 @@ class Threshold:
 
 
 @dataclass(frozen=True)
+class GoldenThresholds:
+    """Thresholds of a golden-image check, per renderer family (:func:`comparison.golden.renderer_family`).
+
+    ``by_family`` maps a family (``"llvmpipe"``, ``"gpu"``, ...) or ``"default"`` to its thresholds;
+    ``pixel_tolerance`` is the per-channel tolerance of ``failing_pixel_share`` (tone-mapped [0, 1]);
+    ``alpha`` and the ``noise_aware_pass_fraction`` bound serve checks against path-traced goldens.
+    """
+
+    by_family: tuple[tuple[str, tuple[Threshold, ...]], ...]
+    pixel_tolerance: float = 2.0 / 255.0
+    alpha: float = 0.01
+
+    def for_family(self, family: str) -> tuple[Threshold, ...]:
+        table = dict(self.by_family)
+        if family in table:
+            return table[family]
+        return table.get("default", ())
+
+    def to_json(self) -> dict:
+        return {"thresholds": {fam: {t.metric: t.to_json() for t in ths} for fam, ths in self.by_family},
+                "pixel_tolerance": self.pixel_tolerance, "alpha": self.alpha}
+
+
+@dataclass(frozen=True)
 class Experiment:
     name: str
     scene: str
@@ -68,6 +85,10 @@ class Experiment:
     render: tuple[tuple[str, object], ...] = ()
     #: keyword arguments of :func:`reference.render.render_reference` (e.g. ``max_depth``, ``sky``)
     reference: tuple[tuple[str, object], ...] = ()
+    #: the reference's random seed (``canopy validate --seed`` overrides it)
+    seed: int = 0
+    #: a real-time parameter file (``--params``), resolved against the suite file's folder
+    params: str | None = None
 
 
 @dataclass(frozen=True)
@@ -83,99 +104,29 @@ class Suite:
     ao_probes: bool = False
     #: the leaf experiment's settings (comparison.leaf_study.STUDIES key), or None
     leaf_study: str | None = None
-
-
-_LEAF_THRESHOLDS = (
-    Threshold("relmse", max=1e-3),
-    Threshold("psnr_ldr", min=40.0),
-    Threshold("ssim_ldr", min=0.95),
-    Threshold("flip_ldr", max=0.015),
-    Threshold("ciede2000_mean", max=0.25),
-    Threshold("coverage_mismatch", max=0.01),
-    # the same physics on both sides: the difference must be Monte Carlo noise (Mitsuba's own render
-    # tests ask 99.75 % of pixels to pass the Sidak-corrected test)
-    Threshold("noise_aware_pass_fraction", min=0.9975),
-)
-
-#: The tree experiments measure the thesis's approximations, so their bounds are what the approximations
-#: reach (measured on tree-dense-ci at 128x128, 256 spp, llvm_ad_rgb on the CPU box, with headroom):
-#: the shadow-mapped sun against ray-traced visibility, the AO against path-traced sky and
-#: inter-reflection, and the constant-ambient baseline (thesis Fig. 3.8) against the same reference.
-#: Measured (tree-dense-ci, 128x128, 256 spp; textured oak bark with normal and parallax mapping, thesis
-#: leaves with Cook-Torrance on both sides, see _tree_experiments): relMSE 0.0076-0.0090, PSNR 26.7-29.5 dB,
-#: SSIM 0.948-0.950, FLIP 0.034-0.083, CIEDE2000 1.0-2.3, coverage mismatch 0.023-0.039 (thin twigs
-#: under 2x2 supersampling against the path tracer's area integral). (Before the bark textures and the
-#: specular leaves, with constant Lambert bark and Lambert leaves: relMSE 0.0081-0.0082, PSNR 27.3-29.7,
-#: SSIM 0.953-0.958, FLIP 0.034-0.072, CIEDE2000 1.0-2.0.) The bounds did not need to move. The AO image
-#: is about 10 % darker than the reference inside the crown: the AO carries sky light only, the reference
-#: also the sunlight that leaves and bark scatter onward; the real-time leaves reflect the sky
-#: diffusely only (their Cook-Torrance lobe sees the sun), the reference's also specularly.
-_TREE_THRESHOLDS = (
-    Threshold("relmse", max=0.02),
-    Threshold("psnr_ldr", min=24.0),
-    Threshold("ssim_ldr", min=0.92),
-    Threshold("flip_ldr", max=0.1),
-    Threshold("ciede2000_mean", max=3.0),
-    Threshold("coverage_mismatch", max=0.06),
-)
-
-
-def _tree_experiments(tree: str, camera: str, *, size: int = 128, spp: int = 256):
-    # The leaves: the thesis leaf shader (normal mapping, Cook-Torrance on the front, back maps on the
-    # back) with its Lambertian-translucency switch (thesis Fig. 3.10), against the reference's "thesis"
-    # leaf model (back albedo on the back face, the same Cook-Torrance layer on the front, Lambertian
-    # transmission of the translucency map). Both sides then carry the specular term and transmit the
-    # same total (the translucency map), so what the experiment measures is the tree lighting (shadow
-    # map, AO, sky). The HL2 translucency is left to the leaf study: its 510 nm bake transmits
-    # pi c = 0.051 in green where the translucency map holds 0.107, which would otherwise count as
-    # tree-lighting error (measured on tree-near: HL2 510 nm relMSE 0.0096-0.0097, FLIP 0.084; HL2 rgb
-    # 0.0092, FLIP 0.083; the foundation's Lambert leaves against the Lambert reference 0.0083-0.0091,
-    # FLIP 0.071-0.084).
-    leaves = (("leaf_shader", "thesis"), ("translucency_model", "lambertian"))
-    common = dict(spp=spp, passes=16, width=size, height=size, supersample=2, reference=(("leaf_model", "thesis"),))
-    stem = "tree" if tree == "tree-dense-ci" else tree
-    return (
-        Experiment(f"{stem}-{camera}", tree, camera, _TREE_THRESHOLDS,
-                   f"{tree} from the {camera} camera: shadow map + translucent AO + Preetham sky, textured "
-                   f"bark (normal and parallax mapping), thesis leaves with Cook-Torrance, against "
-                   f"path-traced global illumination.", render=leaves, **common),
-        Experiment(f"{stem}-{camera}-constant-ambient", tree, camera, _TREE_THRESHOLDS,
-                   "The same view with a constant ambient term instead of the AO (thesis Fig. 3.8 baseline).",
-                   render=leaves + (("ao", False),), **common),
-    )
-
-
-SUITES: dict[str, Suite] = {
-    "quick": Suite(
-        name="quick",
-        description="One leaf, foundation shader (Lambert + Lambertian translucency) against the path tracer.",
-        experiments=(
-            Experiment("leaf-front-lit", "leaf", "front-lit", _LEAF_THRESHOLDS,
-                       "Sun and camera on the front side: diffuse reflection plus sky."),
-            Experiment("leaf-back-lit", "leaf", "back-lit", _LEAF_THRESHOLDS,
-                       "Camera behind the leaf looking towards the sun: diffuse translucency plus sky."),
-            Experiment("leaf-grazing", "leaf", "grazing", _LEAF_THRESHOLDS,
-                       "Front side at 65 degrees from the normal: perspective texture filtering, thin coverage."),
-        ) + _tree_experiments("tree-dense-ci", "near") + _tree_experiments("tree-dense-ci", "far"),
-        animation=True,
-        visibility=True,
-        ao_probes=True,
-        leaf_study="quick",
-    ),
-    "full": Suite(
-        name="full",
-        description="The leaf at 512x512, and both full-size trees from the far, near and inside cameras.",
-        experiments=tuple(Experiment(f"leaf-{cam}", "leaf", cam, _LEAF_THRESHOLDS, width=512, height=512, spp=1024)
-                          for cam in ("front-lit", "back-lit", "grazing"))
-        + tuple(e for tree in ("tree-dense", "tree-sparse") for cam in ("far", "near", "inside")
-                for e in _tree_experiments(tree, cam, size=256, spp=512)),
-        animation=True,
-        leaf_study="full",
-    ),
-}
+    #: family-wise level of the noise-aware test (comparison.metrics.noise), Mitsuba's 0.01 by default
+    alpha: float = 0.01
+    #: thresholds of golden-image checks (``canopy check --suite``), or None for the goldens' own
+    golden: GoldenThresholds | None = None
+    #: the file the suite was read from (None: built in code)
+    path: str | None = None
 
 
 def get_suite(name: str) -> Suite:
-    if name not in SUITES:
-        raise CanopyError(f"unknown suite '{name}'; known suites: {', '.join(sorted(SUITES))}")
-    return SUITES[name]
+    """A bundled suite by name (``comparison/suite_files/NAME.toml``) or a suite file by path."""
+    from comparison.suite_file import bundled_suite_names, bundled_suite_path, load_suite
+
+    if name in bundled_suite_names():
+        return load_suite(bundled_suite_path(name))
+    if name.endswith(".toml") or "/" in name:
+        return load_suite(name)
+    raise CanopyError(f"unknown suite '{name}'; bundled suites: {', '.join(bundled_suite_names())} "
+                      f"(or pass a suite .toml path)")
+
+
+def __getattr__(name: str):
+    if name == "SUITES":  # the bundled suites, read from their files
+        from comparison.suite_file import bundled_suite_names
+
+        return {n: get_suite(n) for n in bundled_suite_names()}
+    raise AttributeError(name)

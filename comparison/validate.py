@@ -132,9 +132,17 @@ def _json_float(x: float) -> float | str:
     return float(x)
 
 
+def _check_params(exp: Experiment) -> None:
+    # the suite format carries the key already; applying it waits for realtime.params (issue 13)
+    if exp.params is not None:
+        raise CanopyError(f"experiment {exp.name}: params = {exp.params!r} needs real-time parameter files "
+                          f"(realtime.params), which this Canopy does not have yet; remove the key")
+
+
 def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progress=None,
                    spp: int | None = None, resolution: tuple[int, int] | None = None,
-                   texture_cache: dict | None = None, reference_cache: dict | None = None) -> ExperimentResult:
+                   texture_cache: dict | None = None, reference_cache: dict | None = None,
+                   seed: int | None = None, alpha: float = 0.01) -> ExperimentResult:
     from realtime.forward import RenderOptions, render_scene
     from reference.render import render_reference
 
@@ -150,6 +158,7 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
 
     t0 = time.perf_counter()
     overrides = dict(exp.render)
+    _check_params(exp)
     test = render_scene(scene, camera=exp.camera, textures=textures,
                         options=RenderOptions(supersample=exp.supersample, translucency=hooks.translucency,
                                               flip_v=hooks.flip_v, **overrides))
@@ -159,18 +168,20 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
     passes = min(exp.passes, n_spp)
     t0 = time.perf_counter()
     ref_kwargs = dict(exp.reference)
-    ref_key = (exp.scene, exp.camera, width, height, n_spp, passes, tuple(sorted(ref_kwargs.items())))
+    ref_seed = exp.seed if seed is None else int(seed)
+    ref_key = (exp.scene, exp.camera, width, height, n_spp, passes, ref_seed, tuple(sorted(ref_kwargs.items())))
     reference_cache = reference_cache if reference_cache is not None else {}
     if ref_key not in reference_cache:  # several experiments may measure against one reference
         reference_cache[ref_key] = render_reference(scene, camera=exp.camera, spp=n_spp, passes=passes,
-                                                    textures=textures, progress=progress, **ref_kwargs)
+                                                    seed=ref_seed, textures=textures, progress=progress,
+                                                    **ref_kwargs)
     elif progress is not None:
         progress(passes, passes)
     ref = reference_cache[ref_key]
     timings["reference"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    result = compare_images(ref.mean, test, reference_variance=ref.variance, variance_dof=ref.dof)
+    result = compare_images(ref.mean, test, reference_variance=ref.variance, variance_dof=ref.dof, noise_alpha=alpha)
     timings["metrics"] = time.perf_counter() - t0
     metrics = {k: float(v) for k, v in result["metrics"].items()}
     failures = [f"{t.metric} = {metrics.get(t.metric, float('nan')):.4g} (needs {t.describe()})"
@@ -201,18 +212,18 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
         images={k: str(Path(v).relative_to(out_dir)) for k, v in images.items()},
         timings_s=timings,
         reference={"spp": ref.spp, "passes": ref.passes, "variant": ref.variant, "width": width, "height": height,
-                   "tonemap_scale": scale},
+                   "tonemap_scale": scale, "seed": ref_seed},
     )
 
 
 def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, hooks: RenderHooks | None = None,
               spp: int | None = None, resolution: tuple[int, int] | None = None, console=None,
-              quiet: bool = False, only: str | None = None) -> SuiteResult:
+              quiet: bool = False, only: str | None = None, seed: int | None = None) -> SuiteResult:
     """Run ``suite``, write ``out_dir/metrics.json``, ``out_dir/report.html`` and every image.
 
     ``only``: run just the experiments whose name starts with this prefix (e.g. ``"leaf"``), plus the
     leaf study when ``"leaf"`` starts with it; the animation, visibility and AO-probe sections run only
-    without ``only``.
+    without ``only``. ``seed``: the references' random seed instead of each experiment's own.
     """
     if only:
         picked = tuple(e for e in suite.experiments if e.name.startswith(only))
@@ -220,6 +231,8 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
             raise CanopyError(f"suite '{suite.name}' has no experiment starting with '{only}'; it has "
                               f"{', '.join(e.name for e in suite.experiments)}")
         suite = replace(suite, experiments=picked)
+    for exp in suite.experiments:
+        _check_params(exp)
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -243,6 +256,7 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
             task = bar.add_task(f"  {exp.name}: reference passes", total=exp.passes)
             res = run_experiment(exp, out_dir, hooks=hooks, spp=spp, resolution=resolution,
                                  texture_cache=texture_cache, reference_cache=reference_cache,
+                                 seed=seed, alpha=suite.alpha,
                                  progress=lambda done, total, task=task: bar.update(task, completed=done,
                                                                                      total=total))
             result.experiments.append(res)

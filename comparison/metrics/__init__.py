@@ -6,7 +6,7 @@ metric is colour-only), options keyword-only, bad input (shape mismatch, NaN / i
 values) raising :class:`~scenes.errors.CanopyError`. Each module cites its model's paper.
 
 * :mod:`.tonemap` -- :func:`luminance`, :func:`tonemap` (per-channel Reinhard), :func:`exposure_scale`
-* :mod:`.pixel` -- :func:`mse`, :func:`relmse`, :func:`relmse_map`, :func:`psnr`
+* :mod:`.pixel` -- :func:`mse`, :func:`relmse`, :func:`relmse_map`, :func:`psnr`, :func:`failing_pixel_share`
 * :mod:`.ssim` -- :func:`ssim`
 * :mod:`.flip` -- :func:`flip` (LDR- and HDR-FLIP), :func:`flip_exposure_range`
 * :mod:`.ciede2000` -- :func:`ciede2000`, :func:`delta_e_ciede2000`, :func:`linear_srgb_to_lab`
@@ -20,7 +20,7 @@ from comparison.metrics.compare import MAP_NAMES, METRIC_NAMES, compare_images
 from comparison.metrics.coverage import coverage_iou, coverage_mask, coverage_mismatch
 from comparison.metrics.flip import flip, flip_exposure_range
 from comparison.metrics.noise import NoiseTestResult, noise_aware_test, sidak_alpha, two_sample_noise_test
-from comparison.metrics.pixel import mse, psnr, relmse, relmse_map
+from comparison.metrics.pixel import failing_pixel_share, failing_pixels, mse, psnr, relmse, relmse_map
 from comparison.metrics.ssim import ssim
 from comparison.metrics.tonemap import REC709_LUMINANCE, exposure_scale, luminance, tonemap
 
@@ -33,6 +33,8 @@ __all__ = [
     "relmse",
     "relmse_map",
     "psnr",
+    "failing_pixels",
+    "failing_pixel_share",
     "ssim",
     "flip",
     "flip_exposure_range",

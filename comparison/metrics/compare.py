@@ -15,7 +15,11 @@ key                             what                                            
 ``coverage_mismatch``           fraction of pixels whose coverage differs             alpha (both
                                 (only when both images are RGBA)                      RGBA only)
 ``noise_aware_pass_fraction``   pass fraction of the per-pixel noise-aware test       linear HDR
-                                (only when ``reference_variance`` is given)
+                                (only when ``reference_variance`` is given; level
+                                ``noise_alpha``)
+``failing_pixel_share``         share of pixels with any channel (alpha included)     tone-mapped
+                                off by more than ``pixel_tolerance`` (only when       (+ alpha)
+                                ``pixel_tolerance`` is given; golden checks)
 ==============================  ===================================================  ==============
 
 HDR-FLIP exposure range: FLIP's automatic range, except that for an RGBA reference the median
@@ -28,7 +32,8 @@ the range to ~25 stops: ~12x slower and dominated by near-black pixels. An all-b
 Maps (``H x W`` float arrays): ``abs_error`` = |Y_test - Y_ref| (luminance, radiance units),
 ``relative_error`` = |Y_test - Y_ref| / sqrt(Y_ref^2 + 1e-2) (dimensionless; its square is the
 luminance analogue of the relMSE summand), ``flip_ldr`` (LDR-FLIP in [0, 1]), ``ciede2000``
-(Delta E 00) and, with a variance, ``z`` (noise-test statistic, max over channels).
+(Delta E 00), with a variance ``z`` (noise-test statistic, max over channels) and, with a
+``pixel_tolerance``, ``failing_pixels`` (1 where the pixel fails, else 0).
 
 References
 ----------
@@ -47,7 +52,7 @@ from comparison.metrics.ciede2000 import ciede2000
 from comparison.metrics.coverage import coverage_mismatch
 from comparison.metrics.flip import flip, flip_exposure_range
 from comparison.metrics.noise import noise_aware_test
-from comparison.metrics.pixel import psnr, relmse
+from comparison.metrics.pixel import failing_pixels, psnr, relmse
 from comparison.metrics.ssim import ssim
 from comparison.metrics.tonemap import REC709_LUMINANCE, exposure_scale, tonemap
 from scenes.errors import CanopyError
@@ -56,9 +61,9 @@ __all__ = ["METRIC_NAMES", "MAP_NAMES", "RELATIVE_EPSILON", "COVERAGE_THRESHOLD"
 
 #: Every metric key :func:`compare_images` may return, in report order.
 METRIC_NAMES = ("relmse", "psnr_ldr", "ssim_ldr", "flip_ldr", "flip_hdr", "ciede2000_mean",
-                "coverage_mismatch", "noise_aware_pass_fraction")
+                "coverage_mismatch", "noise_aware_pass_fraction", "failing_pixel_share")
 #: Every map key :func:`compare_images` may return.
-MAP_NAMES = ("abs_error", "relative_error", "flip_ldr", "ciede2000", "z")
+MAP_NAMES = ("abs_error", "relative_error", "flip_ldr", "ciede2000", "z", "failing_pixels")
 #: eps of relMSE and of the relative-error map (squared radiance units).
 RELATIVE_EPSILON = 1e-2
 #: alpha at or above which a pixel counts as covered (coverage mismatch, HDR-FLIP median).
@@ -66,7 +71,8 @@ COVERAGE_THRESHOLD = 0.5
 
 
 def compare_images(reference: np.ndarray, test: np.ndarray, *, reference_variance: np.ndarray | None = None,
-                   variance_dof: float | None = None, scale: float | None = None) -> dict:
+                   variance_dof: float | None = None, scale: float | None = None, noise_alpha: float = 0.01,
+                   pixel_tolerance: float | None = None) -> dict:
     """Score ``test`` against ``reference`` with every metric (see the module table).
 
     Parameters
@@ -79,6 +85,11 @@ def compare_images(reference: np.ndarray, test: np.ndarray, *, reference_varianc
         Degrees of freedom of that variance estimate (passes - 1); None treats it as exact.
     scale : float, optional
         Tone-mapping exposure; default :func:`exposure_scale` of the reference.
+    noise_alpha : float in (0, 1)
+        Family-wise level of the noise-aware test (default 0.01, Mitsuba's).
+    pixel_tolerance : float, optional
+        Per-channel tolerance on the tone-mapped [0, 1] values (and alpha) of
+        :func:`~comparison.metrics.pixel.failing_pixel_share`; enables that metric.
 
     Returns
     -------
@@ -108,9 +119,16 @@ def compare_images(reference: np.ndarray, test: np.ndarray, *, reference_varianc
     if ref.shape[2] == 4 and tst.shape[2] == 4:
         metrics["coverage_mismatch"] = coverage_mismatch(ref[..., 3], tst[..., 3], threshold=COVERAGE_THRESHOLD)
     if reference_variance is not None:
-        result = noise_aware_test(ref_rgb, reference_variance, tst_rgb, dof=variance_dof)
+        result = noise_aware_test(ref_rgb, reference_variance, tst_rgb, dof=variance_dof, alpha=noise_alpha)
         metrics["noise_aware_pass_fraction"] = result.pass_fraction
         maps["z"] = result.z
+    if pixel_tolerance is not None:
+        alpha_ref, alpha_tst = (ref[..., 3:], tst[..., 3:]) if ref.shape[2] == 4 == tst.shape[2] else (None, None)
+        ref_px = ref_ldr if alpha_ref is None else np.concatenate([ref_ldr, alpha_ref], axis=-1)
+        tst_px = tst_ldr if alpha_tst is None else np.concatenate([tst_ldr, alpha_tst], axis=-1)
+        fails = failing_pixels(ref_px, tst_px, tolerance=pixel_tolerance)
+        metrics["failing_pixel_share"] = float(np.mean(fails))
+        maps["failing_pixels"] = fails.astype(np.float64)
 
     y_ref = ref_rgb @ REC709_LUMINANCE
     y_tst = tst_rgb @ REC709_LUMINANCE

@@ -11,6 +11,10 @@ References
        ``(t - r)^2 / (r^2 + eps)`` used to score Monte Carlo renders.
 .. [2] Q. Huynh-Thu, M. Ghanbari, "Scope of validity of PSNR in image/video quality assessment",
        Electronics Letters 44(13) (2008), 800-801. PSNR = 10 log10(MAX^2 / MSE).
+.. [3] OpenImageIO ``idiff`` (``-fail`` / ``-failpercent``) and Filament's ``renderdiff`` (``max_pixel_diff``,
+       ``allowed_diff_pixels``: a pixel fails when ANY channel differs by more than the tolerance, and a test
+       allows a share of failing pixels): the failing-pixel share of :func:`failing_pixel_share`.
+       https://openimageio.readthedocs.io/en/latest/idiff.html, https://github.com/google/filament (test/renderdiff)
 """
 
 from __future__ import annotations
@@ -18,8 +22,9 @@ from __future__ import annotations
 import numpy as np
 
 from comparison.metrics._validation import as_image, positive, same_shape, strip_alpha
+from scenes.errors import CanopyError
 
-__all__ = ["mse", "relmse", "relmse_map", "psnr"]
+__all__ = ["mse", "relmse", "relmse_map", "psnr", "failing_pixels", "failing_pixel_share"]
 
 
 def _pair(reference, test) -> tuple[np.ndarray, np.ndarray]:
@@ -85,3 +90,23 @@ def psnr(reference: np.ndarray, test: np.ndarray, *, data_range: float) -> float
     if m == 0.0:
         return float("inf")
     return float(10.0 * np.log10(peak * peak / m))
+
+
+def failing_pixels(reference: np.ndarray, test: np.ndarray, *, tolerance: float) -> np.ndarray:
+    """``H x W`` bool map: pixels where ANY channel (alpha included) differs by more than ``tolerance`` [3].
+
+    ``tolerance`` is in the images' own units; the golden checks pass tone-mapped, display-linear
+    [0, 1] images (so 2/255 is two 8-bit steps).
+    """
+    r = as_image(reference, "reference")
+    t = as_image(test, "test")
+    same_shape(r, t)
+    tol = float(tolerance)
+    if not np.isfinite(tol) or tol < 0.0:
+        raise CanopyError(f"tolerance={tolerance!r} must be a finite number >= 0")
+    return np.any(np.abs(t - r) > tol, axis=-1)
+
+
+def failing_pixel_share(reference: np.ndarray, test: np.ndarray, *, tolerance: float) -> float:
+    """Share of pixels in [0, 1] that :func:`failing_pixels` marks (idiff's ``-failpercent`` / 100) [3]."""
+    return float(np.mean(failing_pixels(reference, test, tolerance=tolerance)))
