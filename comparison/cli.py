@@ -1,6 +1,6 @@
 """The ``canopy`` command.
 
-``canopy doctor``, ``canopy validate``, ``canopy compare``, plus each package's own sub-commands:
+``canopy doctor``, ``canopy validate``, ``canopy compare``, ``canopy check``, plus each package's own sub-commands:
 ``canopy scene ...`` (scenes), ``canopy realtime ...`` (realtime), ``canopy reference ...``
 (reference). Bad input ends with one line ``canopy: error: ...`` on stderr and a non-zero exit.
 """
@@ -76,19 +76,21 @@ def doctor(variant: str = typer.Option(None, help="force this Mitsuba variant (a
 
 
 @app.command()
-def validate(suite: str = typer.Option("quick", help="suite name"),
+def validate(suite: str = typer.Option("quick", help="bundled suite name (quick, full) or a suite .toml file"),
              out: Path = typer.Option(Path("out/quick"), help="output folder"),
              variant: str = typer.Option(None, help="Mitsuba variant (default: detected)"),
              spp: int = typer.Option(None, help="override every experiment's samples per pixel"),
              resolution: int = typer.Option(None, help="override the image size (square, pixels)"),
              only: str = typer.Option(None, help="run only the experiments (and sections: leaf, the leaf study) whose name starts with this"),
-             quiet: bool = typer.Option(False, "--quiet", help="no progress output")) -> None:
+             quiet: bool = typer.Option(False, "--quiet", help="no progress output"),
+             seed: int = typer.Option(None, help="the references' random seed (default: each experiment's own)")) -> None:
     """Run a validation suite; write OUT/report.html, OUT/metrics.json and every image. Exits 1 on failure."""
     from comparison.suites import get_suite
     from comparison.validate import run_suite
 
     result = run_suite(get_suite(suite), out, variant=variant, spp=spp,
-                       resolution=(resolution, resolution) if resolution else None, quiet=quiet, only=only)
+                       resolution=(resolution, resolution) if resolution else None, quiet=quiet, only=only,
+                       seed=seed)
     verdict = "passed" if result.passed else "FAILED"
     typer.echo(f"suite {suite} {verdict} in {result.timings_s['total']:.1f} s "
                f"({result.environment['mitsuba_variant']}, {result.environment['gl_renderer']})")
@@ -122,6 +124,34 @@ def compare(reference: Path = typer.Argument(..., help="reference image (.exr or
     else:
         for k, v in metrics.items():
             typer.echo(f"{k:28s} {v:.6g}")
+
+
+@app.command()
+def check(goldens: Path = typer.Option(..., help="folder of goldens (NAME.exr + NAME.json)"),
+          renders: Path = typer.Option(..., help="folder of renders (NAME.exr, or NAME/realtime.exr with --suite)"),
+          suite: str = typer.Option(None, help="suite (.toml or bundled name): its experiments are the names, its "
+                                               "[golden] table the thresholds"),
+          update: bool = typer.Option(False, "--update", help="write every render as its golden; report what changed"),
+          junit: Path = typer.Option(None, help="write JUnit XML (one test case per image)"),
+          json_out: Path = typer.Option(None, "--json", help="write the results as JSON"),
+          html: Path = typer.Option(None, help="write a diff page (slider, error maps, metrics) into this folder"),
+          family: str = typer.Option(None, help="renderer family for the thresholds (default: this machine's GL: "
+                                                "llvmpipe or gpu; also CANOPY_RENDERER_FAMILY)")) -> None:
+    """Check renders against goldens by name. Exits 0 when all pass, 1 when any fails, 2 on bad input."""
+    from comparison.check import run_check
+
+    report = run_check(goldens, renders, suite=suite, update=update, junit=junit, json_out=json_out, html=html,
+                       family=family)
+    for c in report.cases:
+        if c.update is not None:
+            typer.echo(f"updated {c.update.describe()}")
+    for c in report.cases:
+        typer.echo(f"{'pass' if c.result.passed else 'FAIL'}  {c.name}" + ("" if c.result.passed else f": {c.result.message()}"))
+    failed = sum(not c.result.passed for c in report.cases)
+    typer.echo(f"{len(report.cases) - failed}/{len(report.cases)} images passed in {report.seconds:.1f} s "
+               f"(renderer family {report.family})" + (f"; diff page: {Path(report.html).resolve()}" if report.html else ""))
+    if failed:
+        raise typer.Exit(code=1)
 
 
 @app.command()

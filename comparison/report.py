@@ -60,10 +60,10 @@ def render_report(data: dict) -> str:
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'>",
         f"<title>Canopy validation: {e(data['suite'])}</title><style>{_CSS}</style><script>{_JS}</script></head><body>",
-        f"<h1>Canopy validation — suite <code>{e(data['suite'])}</code>: {verdict}</h1>",
-        "<p>Real-time renders (moderngl) measured against Mitsuba 3 path-traced references of the same "
-        "scene. Images are linear HDR in the EXR files; the PNGs are tone mapped with one scale per "
-        "experiment, taken from the reference.</p>",
+        f"<h1>{e(data.get('title', 'Canopy validation — suite'))} <code>{e(data['suite'])}</code>: {verdict}</h1>",
+        "<p>" + e(data.get("intro", "Real-time renders (moderngl) measured against Mitsuba 3 path-traced references of "
+                  "the same scene. Images are linear HDR in the EXR files; the PNGs are tone mapped with one scale per "
+                  "experiment, taken from the reference.")) + "</p>",
         "<div class=row><div><h3>Summary</h3><table><tr><th>experiment</th><th>result</th><th>relMSE</th>"
         f"<th>PSNR (LDR)</th><th>SSIM</th><th>FLIP (LDR)</th></tr>{summary_rows}</table></div>",
         f"<div><h3>Environment</h3><table>{env_rows}</table></div>",
@@ -88,13 +88,13 @@ def render_report(data: dict) -> str:
         parts.append(f"""
 <div class=exp id='{e(name)}'>
 <h2>{e(name)} — {status}</h2><p>{e(x.get('description', ''))}</p>
-<p>Reference: {ref['spp']} spp in {ref['passes']} passes, {e(ref['variant'])}, {ref['width']}x{ref['height']}.</p>
+<p>{e(ref['label']) if 'label' in ref else f"Reference: {ref['spp']} spp in {ref['passes']} passes, {e(ref['variant'])}, {ref['width']}x{ref['height']}."}</p>
 <div class=row>
  <div>
   <div class=cmp>
    <img src='{e(img['reference_png'])}' alt='reference'>
    <img class=top src='{e(img['realtime_png'])}' alt='real-time'>
-   <span class=lbl style='left:4px'>real-time</span><span class=lbl style='right:4px'>reference</span>
+   <span class=lbl style='left:4px'>{e(x.get('labels', ['real-time', 'reference'])[0])}</span><span class=lbl style='right:4px'>{e(x.get('labels', ['real-time', 'reference'])[1])}</span>
   </div><br>
   <input type=range min=0 max=100 value=50 oninput='slide(this)'> <button onclick='toggle(this)'>toggle</button>
  </div>

@@ -27,7 +27,7 @@ from scenes.errors import CanopyError
 from scenes.imageio import write_exr, write_png
 from scenes.textures import texture_set_for
 
-__all__ = ["ExperimentResult", "SuiteResult", "run_suite", "RenderHooks"]
+__all__ = ["ExperimentResult", "SuiteResult", "run_suite", "RenderHooks", "write_comparison_images"]
 
 
 @dataclass
@@ -121,7 +121,7 @@ def _environment(variant: str) -> dict:
 
 
 #: upper ends of the error-map colour scales (None: the map's own maximum)
-_MAP_RANGE = {"flip_ldr": 1.0, "z": 5.0, "ciede2000": 5.0}
+_MAP_RANGE = {"flip_ldr": 1.0, "z": 5.0, "ciede2000": 5.0, "failing_pixels": 1.0}
 
 
 def _json_float(x: float) -> float | str:
@@ -130,6 +130,34 @@ def _json_float(x: float) -> float | str:
     if x in (float("inf"), float("-inf")):
         return "inf" if x > 0 else "-inf"
     return float(x)
+
+
+def write_comparison_images(folder: Path, *, reference: np.ndarray, test: np.ndarray, result: dict,
+                            variance: np.ndarray | None = None, names: tuple[str, str] = ("reference", "realtime")
+                            ) -> dict[str, Path]:
+    """Write one pair's images into ``folder``: both as EXR and tone-mapped PNG (the reference's scale,
+    ``result["scale"]``), the variance EXR, and every error map of ``result`` (:func:`compare_images`)
+    as a colour-mapped PNG and an EXR. Keys: ``reference_exr``, ``realtime_png``, ``flip_ldr_png``, ...
+    (``names`` sets the file stems of the two images; the keys stay ``reference_*`` / ``realtime_*``)."""
+    d = Path(folder)
+    scale = float(result["scale"])
+    ref_name, test_name = names
+    images = {"reference_exr": write_exr(d / f"{ref_name}.exr", reference)}
+    if variance is not None:
+        images["reference_variance_exr"] = write_exr(d / f"{ref_name}_variance.exr", variance,
+                                                     channels=("var.R", "var.G", "var.B"))
+    images.update({
+        "realtime_exr": write_exr(d / f"{test_name}.exr", test),
+        "reference_png": write_png(d / f"{ref_name}.png", tonemap(reference[..., :3], scale=scale)),
+        "realtime_png": write_png(d / f"{test_name}.png", tonemap(test[..., :3], scale=scale)),
+    })
+    f32_max = float(np.finfo(np.float32).max)
+    for name, values in result["maps"].items():
+        values = np.clip(np.nan_to_num(np.asarray(values, dtype=np.float64), posinf=f32_max), -f32_max, f32_max)
+        vmax = _MAP_RANGE.get(name)
+        images[f"{name}_png"] = write_png(d / f"{name}.png", heatmap(np.asarray(values), vmin=0.0, vmax=vmax))
+        images[f"{name}_exr"] = write_exr(d / f"{name}.exr", np.asarray(values, dtype=np.float32), channels=("Y",))
+    return images
 
 
 def _check_params(exp: Experiment) -> None:
@@ -188,22 +216,9 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
                 for t in exp.thresholds if not t.check(metrics.get(t.metric, float("nan")))]
 
     t0 = time.perf_counter()
-    d = out_dir / exp.name
     scale = float(result["scale"])
-    images = {
-        "reference_exr": write_exr(d / "reference.exr", ref.mean),
-        "reference_variance_exr": write_exr(d / "reference_variance.exr", ref.variance,
-                                            channels=("var.R", "var.G", "var.B")),
-        "realtime_exr": write_exr(d / "realtime.exr", test),
-        "reference_png": write_png(d / "reference.png", tonemap(ref.mean[..., :3], scale=scale)),
-        "realtime_png": write_png(d / "realtime.png", tonemap(test[..., :3], scale=scale)),
-    }
-    f32_max = float(np.finfo(np.float32).max)
-    for name, values in result["maps"].items():
-        values = np.clip(np.nan_to_num(np.asarray(values, dtype=np.float64), posinf=f32_max), -f32_max, f32_max)
-        vmax = _MAP_RANGE.get(name)
-        images[f"{name}_png"] = write_png(d / f"{name}.png", heatmap(np.asarray(values), vmin=0.0, vmax=vmax))
-        images[f"{name}_exr"] = write_exr(d / f"{name}.exr", np.asarray(values, dtype=np.float32), channels=("Y",))
+    images = write_comparison_images(out_dir / exp.name, reference=ref.mean, test=test, result=result,
+                                     variance=ref.variance)
     timings["write"] = time.perf_counter() - t0
     return ExperimentResult(
         name=exp.name, description=exp.description,
