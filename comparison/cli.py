@@ -92,7 +92,7 @@ def validate(suite: str = typer.Option("quick", help="bundled suite name (quick,
                        resolution=(resolution, resolution) if resolution else None, quiet=quiet, only=only,
                        seed=seed)
     verdict = "passed" if result.passed else "FAILED"
-    typer.echo(f"suite {suite} {verdict} in {result.timings_s['total']:.1f} s "
+    typer.echo(f"suite {result.suite} {verdict} in {result.timings_s['total']:.1f} s "
                f"({result.environment['mitsuba_variant']}, {result.environment['gl_renderer']})")
     for exp in result.experiments:
         if not exp.passed:

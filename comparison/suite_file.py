@@ -238,8 +238,8 @@ def _render_options() -> dict[str, object]:
     from realtime.forward import RenderOptions
 
     defaults = RenderOptions()
-    return {f.name: getattr(defaults, f.name) for f in fields(RenderOptions)
-            if isinstance(getattr(defaults, f.name), (bool, int, float, str)) or getattr(defaults, f.name) is None}
+    return {f.name: getattr(defaults, f.name) for f in fields(RenderOptions) if f.name != "supersample" and (
+            isinstance(getattr(defaults, f.name), (bool, int, float, str)) or getattr(defaults, f.name) is None)}
 
 
 def _reference_options() -> dict[str, object]:
@@ -255,8 +255,8 @@ def _reference_options() -> dict[str, object]:
 def _relative(value: str, base: Path | None) -> str:
     if base is None or Path(value).is_absolute():
         return value
-    candidate = base / value
-    return str(candidate) if (value.endswith(".toml") or candidate.exists()) else value
+    # bundled scene names stay names; files (``x.toml``, ``dir/x``) are found beside the suite
+    return str(base / value) if (value.endswith(".toml") or "/" in value) else value
 
 
 def _experiment(data, index: int, sets: dict, base: Path | None, where: _Where) -> Experiment:

@@ -187,9 +187,11 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
     t0 = time.perf_counter()
     overrides = dict(exp.render)
     _check_params(exp)
+    # the hooks' deliberate errors apply on top of the suite's own options
+    overrides["translucency"] = hooks.translucency and overrides.get("translucency", True)
+    overrides["flip_v"] = hooks.flip_v != overrides.get("flip_v", False)
     test = render_scene(scene, camera=exp.camera, textures=textures,
-                        options=RenderOptions(supersample=exp.supersample, translucency=hooks.translucency,
-                                              flip_v=hooks.flip_v, **overrides))
+                        options=RenderOptions(supersample=exp.supersample, **overrides))
     timings["realtime"] = time.perf_counter() - t0
 
     n_spp = spp or exp.spp
