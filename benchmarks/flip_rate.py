@@ -75,6 +75,10 @@ def main() -> None:
                                      "metrics": res.metrics, "width": res.reference["width"],
                                      "height": res.reference["height"], "spp": res.reference["spp"]})
                 bar.advance(task)
+            # one line and a partial file per seed, so a long run can be watched and cut short
+            verdicts = " ".join(f"{e.name}={'pass' if runs[e.name][-1]['passed'] else 'FAIL'}" for e in exps)
+            bar.console.print(f"seed {seed} ({time.perf_counter() - t_start:.0f} s): {verdicts}")
+            write_text(args.out.with_suffix(".partial.json"), json.dumps(runs))
     seconds = time.perf_counter() - t_start
 
     summary = {}

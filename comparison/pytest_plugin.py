@@ -179,7 +179,7 @@ class GoldenChecker:
     def check(self, name: str, render, *, thresholds=None, pixel_tolerance: float | None = None,
               params: dict | None = None):
         """Assert that ``render`` matches the real-time golden ``name`` (or rewrite it when updating)."""
-        from comparison.golden import DEFAULT_REALTIME, golden_thresholds
+        from comparison.golden import DEFAULT_REALTIME
 
         image, params = self._unpack(render, params)
         return self._run(name, image, params, kind="realtime", thresholds=thresholds, base=DEFAULT_REALTIME,
