@@ -51,19 +51,19 @@ _VARIANCE = ("var.R", "var.G", "var.B")
 
 #: Default thresholds of a real-time golden. Same family: the renderer is deterministic (a rerun is
 #: byte-identical, tests/test_goldens.py), so the bounds only leave room for a driver update moving a
-#: few edge pixels; they sit far below what a 5 % brightness change gives (relMSE ~2e-3, nearly every
-#: pixel failing; tests/test_goldens.py). Another family's rasteriser differs at edges and in texture
+#: few edge pixels; they sit well below what a 5 % brightness change gives on the 64x64 goldens (relMSE
+#: 1.1e-3 - 1.6e-3, FLIP 0.038, CIEDE2000 0.28, 58-100 % of the pixels failing; tests/test_goldens.py). Another family's rasteriser differs at edges and in texture
 #: filtering: choose its bounds from measurements (docs/ci.md) and store them in the golden.
 DEFAULT_REALTIME = GoldenThresholds(by_family=(
     ("default", (Threshold("relmse", max=1e-4), Threshold("flip_ldr", max=0.005),
                  Threshold("ciede2000_mean", max=0.05), Threshold("failing_pixel_share", max=0.002))),
-), pixel_tolerance=2.0 / 255.0)
+))
 
 #: Default thresholds of a path-traced golden: Mitsuba 3's render-test acceptance (99.75 % of the
 #: pixel-channels pass the Sidak-corrected test at alpha = 0.01).
 DEFAULT_REFERENCE = GoldenThresholds(by_family=(
     ("default", (Threshold("noise_aware_pass_fraction", min=0.9975),)),
-), pixel_tolerance=2.0 / 255.0, alpha=0.01)
+), alpha=0.01)
 
 
 def renderer_family(gl_renderer: str | None = None) -> str:
@@ -282,7 +282,10 @@ def write_golden(folder: str | Path, name: str, image: np.ndarray, *, kind: str 
     if bad:
         raise CanopyError(f"golden {name}: {bad} NaN or infinite values; fix the render before storing it as a golden")
     exr, side = golden_paths(folder, name)
-    old = read_golden(folder, name) if exr.is_file() else None
+    try:
+        old = read_golden(folder, name) if exr.is_file() else None
+    except CanopyError:  # an unreadable old golden or sidecar is replaced, not compared
+        old = None
     th = thresholds or (DEFAULT_REFERENCE if kind == "reference" else DEFAULT_REALTIME)
     digest = pixel_digest(img)
     sidecar = {

@@ -151,3 +151,21 @@ relmse = { max = 0.01 }
     assert not names["tree-near"].passed and names["tree-near"].thresholds == {"relmse": {"max": 1e-6}}
     assert "is not an experiment of the suite" in names["leaf-front-lit"].failures[0]
     assert {c.name: c.result for c in loose.cases}["tree-near"].passed
+
+
+def test_failing_pixel_share_counts_pixels_with_any_channel_off():
+    """Filament renderdiff / idiff -failpercent semantics, checked on a hand-made pair."""
+    from comparison.metrics import compare_images, failing_pixel_share
+
+    ref = np.full((10, 10, 4), 0.5)
+    test = ref.copy()
+    test[0, 0, 0] += 0.1          # one channel of one pixel
+    test[1, 1, :3] += 0.1         # every colour channel of another: still one pixel
+    test[2, 2, 3] = 0.0           # coverage alone
+    test[3, 3, 1] += 0.01         # within the tolerance
+    assert failing_pixel_share(ref, test, tolerance=0.05) == pytest.approx(3 / 100)
+    assert failing_pixel_share(ref, test, tolerance=0.0) == pytest.approx(4 / 100)
+    # compare_images applies it to the tone-mapped colour (one exposure from the reference) plus alpha
+    r = compare_images(ref, test, pixel_tolerance=1e-6)
+    assert r["metrics"]["failing_pixel_share"] == pytest.approx(4 / 100)
+    assert r["maps"]["failing_pixels"].sum() == 4
