@@ -2,8 +2,9 @@
 
 Renders ``--images`` real-time views (the bundled scenes' cameras, with and without AO) at
 ``--size`` x ``--size`` into ``DIR/goldens`` (through ``canopy check --update``) and ``DIR/renders``,
-then times ``canopy check`` on them: all identical; with ``--junit --json``; with ``--html`` (a diff page
-for every image); and with one image 5 % brighter.
+then times ``canopy check`` on them: all identical (byte-identical renders skip the metrics); with
+``--junit --json``; with ``--html`` (a diff page for every image, so every metric and map is computed);
+with one image 5 % brighter; and with every image changed (every metric computed).
 
     python benchmarks/check_timing.py --images 20 --size 256 --out out/check_timing.json
 """
@@ -76,12 +77,18 @@ def main() -> None:
 
         from scenes.imageio import read_exr
 
-        first = sorted(renders.glob("*.exr"))[0]
-        img = read_exr(first)
+        files = sorted(renders.glob("*.exr"))
+        img = read_exr(files[0])
         img[..., :3] *= np.float32(1.05)
-        write_exr(first, img)
+        write_exr(files[0], img)
+        results["one image 5 % brighter, --junit"] = timed(["--junit", str(root / "j.xml")], 1)
         results["one image 5 % brighter, --junit --html"] = timed(["--junit", str(root / "j.xml"), "--html",
                                                                     str(root / "html2")], 1)
+        for f in files[1:]:   # every image off by 0.1 %: no byte-identical shortcut, every metric computed
+            img = read_exr(f)
+            img[..., :3] *= np.float32(1.001)
+            write_exr(f, img)
+        results["every image differs, --junit"] = timed(["--junit", str(root / "j.xml")], 1)
         startup = []
         for _ in range(args.repeat):
             t = time.perf_counter()

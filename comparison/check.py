@@ -154,7 +154,7 @@ def run_check(goldens: str | Path, renders: str | Path, *, suite: str | Path | N
                                          f"to add it", fam)
                 elif golden is not None:
                     th = golden_thresholds(thresholds, base=golden.thresholds) if thresholds is not None else None
-                    result = check_image(name, image, golden, thresholds=th, family=fam)
+                    result = check_image(name, image, golden, thresholds=th, family=fam, maps=html is not None)
         report.cases.append(CheckCase(name, result, time.perf_counter() - t0,
                                       render=str(render_file) if render_file else None,
                                       golden=str(golden_file) if golden_file.is_file() else None, update=case_update))

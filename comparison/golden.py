@@ -44,7 +44,7 @@ from scenes.errors import CanopyError
 
 __all__ = ["GOLDEN_FORMAT", "DEFAULT_REALTIME", "DEFAULT_REFERENCE", "Golden", "GoldenResult", "GoldenUpdate",
            "renderer_family", "environment", "golden_thresholds", "golden_paths", "read_golden", "write_golden",
-           "read_render", "check_image", "write_diff_page", "pixel_digest"]
+           "read_render", "check_image", "IDENTICAL_METRICS", "write_diff_page", "pixel_digest"]
 
 GOLDEN_FORMAT = 1
 _VARIANCE = ("var.R", "var.G", "var.B")
@@ -359,15 +359,22 @@ class GoldenResult:
                 "identical": self.identical}
 
 
+#: compare_images' metrics of an image against itself (PSNR of a zero MSE is inf, as compare_images reports)
+IDENTICAL_METRICS = {"relmse": 0.0, "psnr_ldr": float("inf"), "ssim_ldr": 1.0, "flip_ldr": 0.0, "flip_hdr": 0.0,
+                     "ciede2000_mean": 0.0}
+
+
 def _nonfinite(image: np.ndarray) -> int:
     return int(np.count_nonzero(~np.isfinite(image).all(axis=-1)))
 
 
 def check_image(name: str, image: np.ndarray, golden: Golden, *, thresholds: GoldenThresholds | None = None,
-                family: str | None = None) -> GoldenResult:
+                family: str | None = None, maps: bool = False) -> GoldenResult:
     """Check ``image`` against ``golden`` under ``thresholds`` (default: the golden's own) for ``family``.
 
-    A NaN or infinite pixel, or a size mismatch, fails with its own message before any metric.
+    A NaN or infinite pixel, or a size mismatch, fails with its own message before any metric. A
+    byte-identical real-time image skips the metric computation (its metrics are
+    :data:`IDENTICAL_METRICS`) unless ``maps`` asks for the error maps of a diff page.
     """
     from comparison.metrics import compare_images
 
@@ -402,19 +409,26 @@ def check_image(name: str, image: np.ndarray, golden: Golden, *, thresholds: Gol
     variance = golden.variance if kind == "reference" else None
     if kind == "reference" and variance is None:
         raise CanopyError(f"{golden.exr}: a path-traced golden needs var.R, var.G, var.B channels; regenerate it")
-    try:
-        result = compare_images(golden.image, img, reference_variance=variance,
-                                variance_dof=golden.sidecar.get("dof"), noise_alpha=th.alpha,
-                                pixel_tolerance=th.pixel_tolerance)
-    except CanopyError as exc:
-        return GoldenResult(name, False, [f"cannot compare: {exc}"], thresholds=th_json, family=fam, kind=kind)
-    metrics = result["metrics"]
+    identical = pixel_digest(img) == pixel_digest(golden.image)
+    if identical and kind == "realtime" and not maps:
+        # byte-identical (the usual case on the golden's own renderer): every metric has its identity value
+        result = None
+        metrics = {**IDENTICAL_METRICS, "failing_pixel_share": 0.0}
+        if img.shape[2] == 4:
+            metrics["coverage_mismatch"] = 0.0
+    else:
+        try:
+            result = compare_images(golden.image, img, reference_variance=variance,
+                                    variance_dof=golden.sidecar.get("dof"), noise_alpha=th.alpha,
+                                    pixel_tolerance=th.pixel_tolerance)
+        except CanopyError as exc:
+            return GoldenResult(name, False, [f"cannot compare: {exc}"], thresholds=th_json, family=fam, kind=kind)
+        metrics = result["metrics"]
     failures = [f"{t.metric} = {metrics.get(t.metric, float('nan')):.4g} (needs {t.describe()})"
                 for t in chosen if not t.check(metrics.get(t.metric, float("nan")))]
     if not chosen:
         failures.append(f"no thresholds for renderer family '{fam}' (and no 'default' set); add them to the "
                         f"golden's sidecar or the suite")
-    identical = pixel_digest(img) == pixel_digest(golden.image)
     return GoldenResult(name, not failures, failures, metrics=metrics, thresholds=th_json, family=fam, kind=kind,
                         identical=identical, comparison=result)
 

@@ -169,3 +169,16 @@ def test_failing_pixel_share_counts_pixels_with_any_channel_off():
     r = compare_images(ref, test, pixel_tolerance=1e-6)
     assert r["metrics"]["failing_pixel_share"] == pytest.approx(4 / 100)
     assert r["maps"]["failing_pixels"].sum() == 4
+
+
+def test_identical_shortcut_matches_the_computed_metrics():
+    """A byte-identical render skips compare_images; the values it reports are what compare_images gives."""
+    from comparison.golden import check_image
+    from comparison.metrics import compare_images
+
+    g = read_golden(GOLDENS, "tree-near")
+    computed = compare_images(g.image, g.image.copy(), pixel_tolerance=g.thresholds.pixel_tolerance)["metrics"]
+    fast = check_image("tree-near", g.image.copy(), g, family="llvmpipe")
+    assert fast.identical and fast.comparison is None
+    assert fast.metrics == pytest.approx(computed, abs=1e-12)
+    assert check_image("tree-near", g.image.copy(), g, family="llvmpipe", maps=True).comparison is not None
