@@ -27,7 +27,7 @@ from scenes.errors import CanopyError
 from scenes.imageio import write_exr, write_png
 from scenes.textures import texture_set_for
 
-__all__ = ["ExperimentResult", "SuiteResult", "run_suite", "RenderHooks"]
+__all__ = ["ExperimentResult", "SuiteResult", "run_suite", "RenderHooks", "write_comparison_images"]
 
 
 @dataclass
@@ -121,7 +121,7 @@ def _environment(variant: str) -> dict:
 
 
 #: upper ends of the error-map colour scales (None: the map's own maximum)
-_MAP_RANGE = {"flip_ldr": 1.0, "z": 5.0, "ciede2000": 5.0}
+_MAP_RANGE = {"flip_ldr": 1.0, "z": 5.0, "ciede2000": 5.0, "failing_pixels": 1.0}
 
 
 def _json_float(x: float) -> float | str:
@@ -132,9 +132,45 @@ def _json_float(x: float) -> float | str:
     return float(x)
 
 
+def write_comparison_images(folder: Path, *, reference: np.ndarray, test: np.ndarray, result: dict,
+                            variance: np.ndarray | None = None, names: tuple[str, str] = ("reference", "realtime")
+                            ) -> dict[str, Path]:
+    """Write one pair's images into ``folder``: both as EXR and tone-mapped PNG (the reference's scale,
+    ``result["scale"]``), the variance EXR, and every error map of ``result`` (:func:`compare_images`)
+    as a colour-mapped PNG and an EXR. Keys: ``reference_exr``, ``realtime_png``, ``flip_ldr_png``, ...
+    (``names`` sets the file stems of the two images; the keys stay ``reference_*`` / ``realtime_*``)."""
+    d = Path(folder)
+    scale = float(result["scale"])
+    ref_name, test_name = names
+    images = {"reference_exr": write_exr(d / f"{ref_name}.exr", reference)}
+    if variance is not None:
+        images["reference_variance_exr"] = write_exr(d / f"{ref_name}_variance.exr", variance,
+                                                     channels=("var.R", "var.G", "var.B"))
+    images.update({
+        "realtime_exr": write_exr(d / f"{test_name}.exr", test),
+        "reference_png": write_png(d / f"{ref_name}.png", tonemap(reference[..., :3], scale=scale)),
+        "realtime_png": write_png(d / f"{test_name}.png", tonemap(test[..., :3], scale=scale)),
+    })
+    f32_max = float(np.finfo(np.float32).max)
+    for name, values in result["maps"].items():
+        values = np.clip(np.nan_to_num(np.asarray(values, dtype=np.float64), posinf=f32_max), -f32_max, f32_max)
+        vmax = _MAP_RANGE.get(name)
+        images[f"{name}_png"] = write_png(d / f"{name}.png", heatmap(np.asarray(values), vmin=0.0, vmax=vmax))
+        images[f"{name}_exr"] = write_exr(d / f"{name}.exr", np.asarray(values, dtype=np.float32), channels=("Y",))
+    return images
+
+
+def _check_params(exp: Experiment) -> None:
+    # the suite format carries the key already; applying it waits for realtime.params (issue 13)
+    if exp.params is not None:
+        raise CanopyError(f"experiment {exp.name}: params = {exp.params!r} needs real-time parameter files "
+                          f"(realtime.params), which this Canopy does not have yet; remove the key")
+
+
 def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progress=None,
                    spp: int | None = None, resolution: tuple[int, int] | None = None,
-                   texture_cache: dict | None = None, reference_cache: dict | None = None) -> ExperimentResult:
+                   texture_cache: dict | None = None, reference_cache: dict | None = None,
+                   seed: int | None = None, alpha: float = 0.01) -> ExperimentResult:
     from realtime.forward import RenderOptions, render_scene
     from reference.render import render_reference
 
@@ -150,49 +186,41 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
 
     t0 = time.perf_counter()
     overrides = dict(exp.render)
+    _check_params(exp)
+    # the hooks' deliberate errors apply on top of the suite's own options
+    overrides["translucency"] = hooks.translucency and overrides.get("translucency", True)
+    overrides["flip_v"] = hooks.flip_v != overrides.get("flip_v", False)
     test = render_scene(scene, camera=exp.camera, textures=textures,
-                        options=RenderOptions(supersample=exp.supersample, translucency=hooks.translucency,
-                                              flip_v=hooks.flip_v, **overrides))
+                        options=RenderOptions(supersample=exp.supersample, **overrides))
     timings["realtime"] = time.perf_counter() - t0
 
     n_spp = spp or exp.spp
     passes = min(exp.passes, n_spp)
     t0 = time.perf_counter()
     ref_kwargs = dict(exp.reference)
-    ref_key = (exp.scene, exp.camera, width, height, n_spp, passes, tuple(sorted(ref_kwargs.items())))
+    ref_seed = exp.seed if seed is None else int(seed)
+    ref_key = (exp.scene, exp.camera, width, height, n_spp, passes, ref_seed, tuple(sorted(ref_kwargs.items())))
     reference_cache = reference_cache if reference_cache is not None else {}
     if ref_key not in reference_cache:  # several experiments may measure against one reference
         reference_cache[ref_key] = render_reference(scene, camera=exp.camera, spp=n_spp, passes=passes,
-                                                    textures=textures, progress=progress, **ref_kwargs)
+                                                    seed=ref_seed, textures=textures, progress=progress,
+                                                    **ref_kwargs)
     elif progress is not None:
         progress(passes, passes)
     ref = reference_cache[ref_key]
     timings["reference"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    result = compare_images(ref.mean, test, reference_variance=ref.variance, variance_dof=ref.dof)
+    result = compare_images(ref.mean, test, reference_variance=ref.variance, variance_dof=ref.dof, noise_alpha=alpha)
     timings["metrics"] = time.perf_counter() - t0
     metrics = {k: float(v) for k, v in result["metrics"].items()}
     failures = [f"{t.metric} = {metrics.get(t.metric, float('nan')):.4g} (needs {t.describe()})"
                 for t in exp.thresholds if not t.check(metrics.get(t.metric, float("nan")))]
 
     t0 = time.perf_counter()
-    d = out_dir / exp.name
     scale = float(result["scale"])
-    images = {
-        "reference_exr": write_exr(d / "reference.exr", ref.mean),
-        "reference_variance_exr": write_exr(d / "reference_variance.exr", ref.variance,
-                                            channels=("var.R", "var.G", "var.B")),
-        "realtime_exr": write_exr(d / "realtime.exr", test),
-        "reference_png": write_png(d / "reference.png", tonemap(ref.mean[..., :3], scale=scale)),
-        "realtime_png": write_png(d / "realtime.png", tonemap(test[..., :3], scale=scale)),
-    }
-    f32_max = float(np.finfo(np.float32).max)
-    for name, values in result["maps"].items():
-        values = np.clip(np.nan_to_num(np.asarray(values, dtype=np.float64), posinf=f32_max), -f32_max, f32_max)
-        vmax = _MAP_RANGE.get(name)
-        images[f"{name}_png"] = write_png(d / f"{name}.png", heatmap(np.asarray(values), vmin=0.0, vmax=vmax))
-        images[f"{name}_exr"] = write_exr(d / f"{name}.exr", np.asarray(values, dtype=np.float32), channels=("Y",))
+    images = write_comparison_images(out_dir / exp.name, reference=ref.mean, test=test, result=result,
+                                     variance=ref.variance)
     timings["write"] = time.perf_counter() - t0
     return ExperimentResult(
         name=exp.name, description=exp.description,
@@ -201,7 +229,8 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
         images={k: str(Path(v).relative_to(out_dir)) for k, v in images.items()},
         timings_s=timings,
         reference={"spp": ref.spp, "passes": ref.passes, "variant": ref.variant, "width": width, "height": height,
-                   "tonemap_scale": scale, "leaf_model": _REFERENCE_LEAF_MODELS[ref_kwargs.get("leaf_model", "lambert")]},
+                   "tonemap_scale": scale, "seed": ref_seed,
+                   "leaf_model": _REFERENCE_LEAF_MODELS[ref_kwargs.get("leaf_model", "lambert")]},
     )
 
 
@@ -216,12 +245,12 @@ _REFERENCE_LEAF_MODELS = {
 
 def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, hooks: RenderHooks | None = None,
               spp: int | None = None, resolution: tuple[int, int] | None = None, console=None,
-              quiet: bool = False, only: str | None = None) -> SuiteResult:
+              quiet: bool = False, only: str | None = None, seed: int | None = None) -> SuiteResult:
     """Run ``suite``, write ``out_dir/metrics.json``, ``out_dir/report.html`` and every image.
 
     ``only``: run just the experiments whose name starts with this prefix (e.g. ``"leaf"``), plus the
     leaf study when ``"leaf"`` starts with it; the animation, visibility and AO-probe sections run only
-    without ``only``.
+    without ``only``. ``seed``: the references' random seed instead of each experiment's own.
     """
     if only:
         picked = tuple(e for e in suite.experiments if e.name.startswith(only))
@@ -229,6 +258,8 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
             raise CanopyError(f"suite '{suite.name}' has no experiment starting with '{only}'; it has "
                               f"{', '.join(e.name for e in suite.experiments)}")
         suite = replace(suite, experiments=picked)
+    for exp in suite.experiments:
+        _check_params(exp)
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -252,6 +283,7 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
             task = bar.add_task(f"  {exp.name}: reference passes", total=exp.passes)
             res = run_experiment(exp, out_dir, hooks=hooks, spp=spp, resolution=resolution,
                                  texture_cache=texture_cache, reference_cache=reference_cache,
+                                 seed=seed, alpha=suite.alpha,
                                  progress=lambda done, total, task=task: bar.update(task, completed=done,
                                                                                      total=total))
             result.experiments.append(res)
