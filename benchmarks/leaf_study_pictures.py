@@ -25,13 +25,17 @@ _ROW_NAMES = {
     "multipole vs reference-multipole": "(a') the same, against the volume with the multipole's own sigma",
     "hl2-rgb-numpy vs multipole": "(b) HL2 projection (against the per-direction multipole; no noise)",
     "lambertian": "(c) Lambertian baseline",
+    "hl2-510nm vs reference-isotropic": "ablation: thesis against the g = 0 reference",
+    "multipole vs reference-isotropic": "ablation: per-direction multipole against the g = 0 reference",
 }
 
 
 def main() -> None:
     src = Path(sys.argv[1])
     dst = Path(sys.argv[2] if len(sys.argv) > 2 else "docs/images")
-    leaf = json.loads((src / "metrics.json").read_text())["leaf"]
+    # a suite's metrics.json, or benchmarks/leaf_study_cpu.py's leaf_section.json
+    leaf = (json.loads((src / "metrics.json").read_text())["leaf"] if (src / "metrics.json").exists()
+            else json.loads((src / "leaf_section.json").read_text()))
     m = leaf["metrics"]
     plots = _plots(dst, leaf["rows"], leaf["slab"])
     for name in plots.values():
@@ -49,6 +53,8 @@ def main() -> None:
     for _, key, against in COMPARISONS:
         k = score_key(key, against)
         lab = SUMMARY_LABELS[k]
+        if lab + " relmse_mean" not in m:
+            continue
         print(f"| {_ROW_NAMES[k]} | {m[lab + ' relmse_mean']:.3g} | {m[lab + ' flip_ldr_mean']:.3f} | "
               f"{m[lab + ' ciede2000_mean_mean']:.2f} | {100 * m[lab + ' within_3pct_mean']:.2f} % | "
               f"{m[lab + ' luminance_ratio_median']:.2f} |")

@@ -155,11 +155,13 @@ _QUICK_THRESHOLDS = (
     Threshold("slab T_path/T_multipole", min=1.6, max=2.2),
 )
 
-#: The full study adds normal and 5-10 degree grazing suns. Measured against the g = 0 reference (CPU
-#: box, llvm_ad_rgb, 64x64 texels, 8192 spp, 16 directions, 2026-12-13): HL2 projection relMSE 0.61
-#: (3.6-5.3 at 5 degrees: the three lobes cannot follow the grazing falloff), ratio 1.01; the
-#: projection does not involve the reference, so its bound stands. The rest are the quick study's
-#: bounds until the full study has run against the forward-peaked reference (docs/leaf-study.md).
+#: The full study adds normal and 5-10 degree grazing suns. Measured with its 16 directions on the CPU box
+#: (llvm_ad_rgb, 2026-12-18) at the quick study's 32x32 texels and 2048 spp (benchmarks/leaf_study_cpu.py;
+#: the full 64x64 at 8192 spp takes hours there against the forward-peaked reference): thesis relMSE
+#: 0.26, CIEDE2000 9.7, ratio 0.54; per-direction multipole ratio 0.96, same medium 2.08; slab 1.87;
+#: HL2 projection ratio 1.01, relMSE 0.50 (0.61 at 64x64 in the 2026-12-13 run; 3.6-5.3 at 5 degrees:
+#: the three lobes cannot follow the grazing falloff). All inside the quick study's bounds but the
+#: projection's relMSE, which gets its own.
 _FULL_THRESHOLDS = tuple(Threshold("projection relmse_mean", max=1.5) if t.metric == "projection relmse_mean" else t
                          for t in _QUICK_THRESHOLDS)
 
@@ -336,7 +338,8 @@ def _btdf_plot(out: Path, btdf: dict) -> dict[str, str]:
                         label=f"sun at {r['theta_in_deg']:g} deg")
         axes[1].axhline(r["lambertian_T"], ls=":", color="grey", lw=0.8)
     axes[0].set_yscale("log")
-    axes[0].set_title(f"reflected (cuticle Beckmann {btdf['roughness']:g}: specular peak)", fontsize=9)
+    axes[0].set_title(f"reflected (faces: Beckmann {btdf['roughness']:g}; the specular lobe, azimuthally "
+                      f"averaged, rises to grazing)", fontsize=8)
     axes[1].set_title(f"transmitted (HG g = {btdf['g']:g}); dotted: Lambertian T / pi", fontsize=9)
     for ax in axes:
         ax.set_xlabel("view zenith from the normal, own side (deg)")
