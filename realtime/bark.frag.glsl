@@ -21,7 +21,7 @@
 #include "bark_lambert.glsl"
 #include "parallax.glsl"
 #include "shadow.glsl"
-#include "sky.glsl"
+#include "ambient.glsl"
 
 uniform int u_bark_mode;
 uniform vec3 u_bark_albedo;             // mode 0: the albedo map's mean (scenes.scene.Scene.bark_reflectance)
@@ -71,5 +71,5 @@ void main()
     }
     float facing = dot(N, l) > 0.0 ? 1.0 : 0.0;
     vec3 E_sun = u_sun_irradiance * (facing * sun_visibility(v_world, N, l));
-    frag_color = vec4(bark_lambert_radiance(albedo, n, l, E_sun, sky_irradiance(n) * v_ao_front), 1.0);
+    frag_color = vec4(bark_lambert_radiance(albedo, n, l, E_sun, ambient_irradiance(n, v_ao_front, u_sun_irradiance)), 1.0);
 }

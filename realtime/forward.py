@@ -79,6 +79,9 @@ class RenderOptions:
         with offset limiting: thesis section 3.3.1, the default), "normal" (no parallax) or "lambert"
         (the foundation's bark: the albedo map's mean, geometric normals, no texture lookups);
         :mod:`realtime.bark_shading`.
+    params: the continuous knobs of the approximations, a :class:`realtime.params.ShadingParams`
+        (None: the defaults, the thesis's model). When given, its shadow bias and filter radius replace
+        those of ``shadows``. :meth:`SceneRenderer.set_params` changes them on a live renderer.
     """
 
     supersample: int = 4
@@ -101,6 +104,7 @@ class RenderOptions:
     hl2_mode: str = "510nm"
     translucency_model: str = "hl2"
     bark_shader: str = "parallax"
+    params: object | None = None
 
 
 #: texture units of the bark maps (leaf maps: 0, 1 and 8-15; shadow map: 2-4; animation: 5-7)
@@ -163,6 +167,7 @@ class SceneRenderer:
                 if mesh.tangents is None and mesh.triangle_count:
                     mesh.tangents = compute_tangents(mesh)
         textures = textures or texture_set_for(scene.leaf_textures, scene.base_dir)
+        self.textures = textures
         #: the branches' bark set; its albedo mean is the bark reflectance of the AO bake and of "lambert"
         self.bark = (bark_textures or scene.bark_texture_set()).validate()
         self.bark_reflectance = tuple(float(x) for x in self.bark.mean_albedo)
@@ -170,6 +175,11 @@ class SceneRenderer:
         self._vaos: dict = {}
         self.animated: dict[int, tuple] = {}  # mesh index -> (TreeAnimation, attribute buffer, feedback output, n)
         self._ao_cache: dict = {}
+        from realtime.params import ShadingParams
+
+        self.params = options.params if options.params is not None else ShadingParams()
+        if not isinstance(self.params, ShadingParams):
+            raise CanopyError(f"RenderOptions.params: a realtime.params.ShadingParams, not {type(self.params).__name__}")
         if options.shading not in ("full", "unshaded"):
             raise CanopyError(f"shading '{options.shading}': use 'full' or 'unshaded'")
         defines = {"UNSHADED": 1} if options.shading == "unshaded" else {}
@@ -195,7 +205,7 @@ class SceneRenderer:
         self.tangent_buffers: dict[int, object] = {}   # mesh index -> tangent vbo (thesis shader, static leaves)
         if self.thesis:
             self._thesis_setup(textures)
-        self.shadow = ShadowPass(ctx, options.shadows or ShadowSettings(), vertex_defines=self.vertex_defines)
+        self.shadow = ShadowPass(ctx, self._shadow_settings(), vertex_defines=self.vertex_defines)
         self.world_points = _world_points(self.assets)
         self._corners = np.concatenate([a.instance_corners() for a in self.assets])
         if options.animation is not None:
@@ -206,6 +216,7 @@ class SceneRenderer:
         bound_margin = 1.15 if options.animation is not None else 1.0
         # geometry: (vbo, ibo, instance buffer, instance count, is_leaf, asset index)
         self.meshes = []
+        self.mesh_sources: dict[int, tuple] = {}   # mesh index -> (asset, mesh, uvs): to re-write the AO
         self.instance_data = []   # per asset: (matrices N x 4 x 4, object-space sphere centre, radius)
         self.visible_buffers = []  # per asset: instance buffer the culled colour pass fills each frame
         self.drawn_instances = 0
@@ -233,6 +244,7 @@ class SceneRenderer:
                                             .astype(np.float32).tobytes()))
                 ibo = self._keep(ctx.buffer(mesh.indices.astype(np.uint32).tobytes()))
                 self.meshes.append((vbo, ibo, inst, len(asset.instances), is_leaf, a_index))
+                self.mesh_sources[len(self.meshes) - 1] = (asset, mesh, uvs)
                 if self.thesis or not is_leaf:   # the bark shader and the thesis leaf shader read tangents
                     self.tangent_buffers[len(self.meshes) - 1] = self._keep(ctx.buffer(
                         np.asarray(mesh.tangents, np.float32).tobytes()))
@@ -258,7 +270,7 @@ class SceneRenderer:
         if mat is None:
             mat = species_material(getattr(self.scene.leaf_textures, "species", "broadleaf"))
         self.material = leaf_material(mat) if isinstance(mat, str) else mat
-        maps = leaf_shading.hl2_maps(textures, self.material, opt.hl2_mode)
+        maps = leaf_shading.hl2_maps(textures, self._hl2_material(), opt.hl2_mode)
         ctx = self.ctx
 
         def array(layers):
@@ -279,20 +291,86 @@ class SceneRenderer:
                  14: ("u_hl2_tint_front", _texture(ctx, maps["tint_front"])),
                  15: ("u_hl2_tint_back", _texture(ctx, maps["tint_back"]))}
         self.thesis_uniforms = {name: unit for unit, (name, _) in units.items()}
-        self.thesis_uniforms.update(u_roughness=float(self.material.roughness), u_ior=float(self.material.ior),
+        self.thesis_uniforms.update(u_ior=float(self.material.ior),
                                     u_translucency_model=leaf_shading.TRANSLUCENCY_MODELS[opt.translucency_model])
         self.thesis_textures = {unit: self._keep(tex) for unit, (_, tex) in units.items()}
 
+    def _hl2_material(self):
+        """The leaf material of the HL2 bake: sigma_a and sigma_s scaled by ``hl2_sigma_scale`` (the bake
+        is cached by content, :func:`realtime.leaf_shading.hl2_maps`)."""
+        from dataclasses import replace as _replace
+
+        k = float(self.params.hl2_sigma_scale)
+        m = self.material
+        if k == 1.0:
+            return m
+        return _replace(m, sigma_a_510=m.sigma_a_510 * k, sigma_s_510=m.sigma_s_510 * k,
+                        sigma_a_rgb=tuple(x * k for x in m.sigma_a_rgb), sigma_s_rgb=tuple(x * k for x in m.sigma_s_rgb))
+
+    def _shadow_settings(self) -> ShadowSettings:
+        """``options.shadows`` (default :class:`ShadowSettings`), with the bias and the filter radius of
+        ``options.params`` when that is given."""
+        from dataclasses import replace as _replace
+
+        base = self.options.shadows or ShadowSettings()
+        if self.options.params is None:
+            return base
+        p = self.params
+        return _replace(base, bias_constant=p.shadow_bias_constant, bias_slope=p.shadow_bias_slope,
+                        poisson_radius=p.shadow_filter_radius)
+
+    def param_uniforms(self) -> dict:
+        """The uniforms of :class:`realtime.params.ShadingParams` (``lib/ambient.glsl`` and the leaf shaders)."""
+        p = self.params
+        out = {"u_ao_strength": float(p.ao_strength), "u_sky_scale": float(p.sky_scale),
+               "u_indirect_sun": float(p.indirect_sun), "u_translucency_scale": p.translucency_rgb()}
+        if self.thesis:
+            out["u_roughness"] = float(min(max(self.material.roughness * p.roughness_scale, 1e-3), 1.0))
+        return out
+
+    def set_params(self, params) -> set[str]:
+        """Switch to new :class:`realtime.params.ShadingParams` on the live renderer (the tuner and the
+        viewer do, between frames): uniforms at the next :meth:`draw`, the shadow bias and radius at the
+        next :meth:`render_shadows`; the AO vertex colours are re-written when a bounce albedo changed and
+        the HL2 maps re-uploaded when the sigma scale did (both bakes cached by content). Returns the
+        bakes that changed ("ao", "hl2")."""
+        from realtime.params import ShadingParams, rebake_kinds
+
+        if not isinstance(params, ShadingParams):
+            raise CanopyError(f"set_params: a realtime.params.ShadingParams, not {type(params).__name__}")
+        changed = rebake_kinds(self.params, params)
+        self.params = params
+        self.options.params = params
+        self.shadow.settings = self._shadow_settings().validate()
+        if "ao" in changed and self.options.ao:
+            for k, (asset, mesh, uvs) in self.mesh_sources.items():
+                vbo, _, _, _, is_leaf, _ = self.meshes[k]
+                ao_front, ao_back = self._ao(asset, self.textures, is_leaf, mesh.vertex_count)
+                vbo.write(np.hstack([mesh.positions, mesh.normals, uvs, ao_front, ao_back]).astype(np.float32).tobytes())
+        if "hl2" in changed and self.thesis:
+            from realtime import leaf_shading
+
+            maps = leaf_shading.hl2_maps(self.textures, self._hl2_material(), self.options.hl2_mode)
+            for unit, key in ((12, "front_lit"), (13, "back_lit")):
+                data = np.stack([uv_rows(np.asarray(a, np.float32)) for a in maps[key]])
+                self.thesis_textures[unit].write(np.ascontiguousarray(data).tobytes())
+                self.thesis_textures[unit].build_mipmaps()
+        return changed
+
     def _ao(self, asset, textures, is_leaf: bool, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """Per-vertex AO of the two hemispheres (+n, -n); ones when AO is off."""
+        """Per-vertex AO of the two hemispheres (+n, -n); ones when AO is off. The bounce albedos are the
+        bake's times ``params.ao_leaf_albedo_scale`` / ``ao_bark_albedo_scale``
+        (:func:`realtime.bake.cache.ao_for_params`)."""
         if not self.options.ao:
             return np.ones((n, 3), np.float32), np.ones((n, 3), np.float32)
-        from realtime.bake.cache import cached_ao
+        from realtime.bake.cache import ao_for_params
 
-        key = id(asset)
+        scales = (float(self.params.ao_leaf_albedo_scale), float(self.params.ao_bark_albedo_scale))
+        key = (id(asset), scales)
         if key not in self._ao_cache:
-            self._ao_cache[key] = cached_ao(asset, textures, bark_albedo=self.bark_reflectance,
-                                            rays=self.options.ao_rays, bounces=self.options.ao_bounces)
+            self._ao_cache[key] = ao_for_params(asset, textures, bark_albedo=self.bark_reflectance,
+                                                rays=self.options.ao_rays, bounces=self.options.ao_bounces,
+                                                leaf_albedo_scale=scales[0], bark_albedo_scale=scales[1])
         ao = self._ao_cache[key]
         if is_leaf:
             return ao["leaves_front"], ao["leaves_back"]
@@ -421,6 +499,7 @@ class SceneRenderer:
                     "u_bark_mode": BARK_MODES[options.bark_shader], **BARK_UNITS}
         if self.thesis:
             uniforms.update(self.thesis_uniforms)
+        uniforms.update(self.param_uniforms())
         for prog in (self.leaf_prog, self.bark_prog):
             prog["u_view_proj"].write(view_proj)
             for name, value in uniforms.items():

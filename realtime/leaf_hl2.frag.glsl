@@ -7,7 +7,7 @@
 #include "cook_torrance.glsl"
 #include "hl2.glsl"
 #include "shadow.glsl"
-#include "sky.glsl"
+#include "ambient.glsl"
 
 uniform sampler2D u_albedo;             // front RGB reflectance, A = leaf mask (unit 0)
 uniform sampler2D u_translucency;       // front RGB transmittance (unit 1)
@@ -27,6 +27,7 @@ uniform int u_translucency_enabled;
 uniform int u_translucency_model;       // 0 = HL2 map, 1 = Lambertian
 uniform float u_roughness;              // Beckmann m
 uniform float u_ior;
+uniform vec3 u_translucency_scale = vec3(1.0);  // ShadingParams: scale times tint, on all transmitted light
 
 in vec3 v_world;
 in vec3 v_normal;
@@ -55,7 +56,7 @@ void main()
     vec3 B = (v_tangent.w < 0.0 ? -1.0 : 1.0) * cross(N, T);
 
     vec3 R = front ? albedo.rgb : texture(u_back_albedo, v_uv).rgb;
-    vec3 Tr = u_translucency_enabled != 0 ? (front ? texture(u_translucency, v_uv).rgb
+    vec3 Tr = u_translucency_enabled != 0 ? u_translucency_scale * (front ? texture(u_translucency, v_uv).rgb
                                                    : texture(u_back_translucency, v_uv).rgb) : vec3(0.0);
     vec3 nt = front ? texture(u_normal, v_uv).xyz : texture(u_back_normal, v_uv).xyz;
     vec3 n = normalize(nt.x * T + nt.y * B + nt.z * Ns);   // back map: z out of the back side
@@ -76,10 +77,10 @@ void main()
             vec3 lts = vec3(dot(l, T), dot(l, B), dot(l, NL));
             vec3 coeff = front ? hl2_reconstruct(u_hl2_back_lit, v_uv, lts) * texture(u_hl2_tint_front, v_uv).rgb
                                : hl2_reconstruct(u_hl2_front_lit, v_uv, lts) * texture(u_hl2_tint_back, v_uv).rgb;
-            direct = E * max(lts.z, 0.0) * coeff;
+            direct = u_translucency_scale * E * max(lts.z, 0.0) * coeff;
         }
     }
-    vec3 E_view = sky_irradiance(Ns) * (front ? v_ao_front : v_ao_back);
-    vec3 E_back = sky_irradiance(-Ns) * (front ? v_ao_back : v_ao_front);
+    vec3 E_view = ambient_irradiance(Ns, front ? v_ao_front : v_ao_back, u_sun_irradiance);
+    vec3 E_back = ambient_irradiance(-Ns, front ? v_ao_back : v_ao_front, u_sun_irradiance);
     frag_color = vec4(direct + INV_PI * (R * E_view + Tr * E_back), 1.0);
 }

@@ -88,6 +88,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -151,7 +152,8 @@ def bake_ao(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None, *, ra
 def bake_ao_detail(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None, *, rays: int = 128,
                    bounces: int = 2, seed: int = 0, bark_albedo=BARK_ALBEDO, max_crossings: int = 32,
                    min_throughput: float = 1e-3, chunk_rays: int = 1 << 21,
-                   progress: Callable[[int, int], None] | None = None) -> AOBake:
+                   progress: Callable[[int, int], None] | None = None,
+                   leaf_albedo_scale: float = 1.0) -> AOBake:
     """The AO bake with both leaf hemispheres kept apart (:class:`AOBake`).
 
     branches, leaves: the tree's meshes (either may have no triangles); object space, metres.
@@ -162,6 +164,8 @@ def bake_ao_detail(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None
     bounces: 1 = sky visibility through the leaves; n = n - 1 inter-reflections (module docstring).
     seed: the sampling seed (results are identical for equal seeds).
     bark_albedo: RGB (or one float) diffuse reflectance of the branches, each channel in [0, 1).
+    leaf_albedo_scale: factor on the leaf albedo the bounces reflect (>= 0; 1 = the texture set's;
+        ``realtime.params.ShadingParams.ao_leaf_albedo_scale``).
     max_crossings: leaf surfaces a ray may meet before it is dropped.
     min_throughput: a ray whose transmitted fraction is below this in every channel is dropped.
     chunk_rays: rays per Dr.Jit kernel launch (memory: about 100 bytes per ray).
@@ -176,6 +180,8 @@ def bake_ao_detail(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None
     bark = np.broadcast_to(np.asarray(bark_albedo, dtype=np.float64), (3,)).copy()
     if not np.all((bark >= 0.0) & (bark < 1.0)):
         raise CanopyError(f"AO bake: bark_albedo {tuple(bark)} must lie in [0, 1) per channel")
+    if not (0.0 <= float(leaf_albedo_scale) and math.isfinite(float(leaf_albedo_scale))):
+        raise CanopyError(f"AO bake: leaf_albedo_scale {leaf_albedo_scale} must be a finite number >= 0")
     if not 0.0 <= float(min_throughput) < 1.0:
         raise CanopyError(f"AO bake: min_throughput {min_throughput} must lie in [0, 1)")
 
@@ -189,7 +195,8 @@ def bake_ao_detail(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None
         if there:
             mesh.validate()
     tracer = _Tracer(mi, dr, branches if have_b else None, leaves if have_l else None, textures,
-                     bark=bark, max_crossings=max_crossings, min_throughput=float(min_throughput))
+                     bark=bark, max_crossings=max_crossings, min_throughput=float(min_throughput),
+                     leaf_albedo_scale=float(leaf_albedo_scale))
     sources = []  # vertices without triangles still get their rays (they see the other mesh)
     if nb:
         sources.append(_Source(mi, branches, sides=1, per_side=rays, seed=int(seed), tag=0))
@@ -314,7 +321,7 @@ class _Source:
 
 class _Tracer:
     def __init__(self, mi, dr, branches: Mesh | None, leaves: Mesh | None, textures, *, bark,
-                 max_crossings: int, min_throughput: float) -> None:
+                 max_crossings: int, min_throughput: float, leaf_albedo_scale: float = 1.0) -> None:
         self.mi, self.dr = mi, dr
         self.max_crossings, self.min_throughput = max_crossings, min_throughput
         self.bark = mi.Color3f(*[float(x) for x in bark])
@@ -333,7 +340,7 @@ class _Tracer:
             self.l_fn = mi.Float(_front_face_normals(leaves).ravel())
             trans, refl, self.tex_h, self.tex_w = _leaf_tables(textures)
             self.trans = mi.Float(trans.ravel())
-            self.refl = mi.Float(refl.ravel())
+            self.refl = mi.Float((refl * np.float32(leaf_albedo_scale)).ravel())
             self.nl = leaves.vertex_count
         self.scene = mi.load_dict(scene)
         self.l_ptr = mi.ShapePtr(self.l_shape) if self.l_shape is not None else None

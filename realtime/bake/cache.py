@@ -10,13 +10,13 @@ from scenes.assets import TreeAsset
 from scenes.cache import array_checksum, cache_key, cached_arrays
 from scenes.textures import LeafTextureSet
 
-__all__ = ["cached_ao", "AO_VERSION"]
+__all__ = ["cached_ao", "ao_for_params", "AO_VERSION"]
 
 AO_VERSION = 1
 
 
 def cached_ao(asset: TreeAsset, textures: LeafTextureSet, *, bark_albedo, rays: int = 128, bounces: int = 2,
-              seed: int = 0, progress=None) -> dict[str, np.ndarray]:
+              seed: int = 0, progress=None, leaf_albedo_scale: float = 1.0) -> dict[str, np.ndarray]:
     """``{"branches": (Nb, 3), "leaves_front": (Nl, 3), "leaves_back": (Nl, 3)}``, baked on first use.
 
     Needs a vectorised Mitsuba variant; one is activated (:func:`scenes.mitsuba_variant.activate`)
@@ -25,6 +25,8 @@ def cached_ao(asset: TreeAsset, textures: LeafTextureSet, *, bark_albedo, rays: 
     geometry = array_checksum({f"{part}.{k}": getattr(getattr(asset, part), k)
                                for part in ("branches", "leaves") for k in ("positions", "normals", "uvs", "indices")})
     key = cache_key("ao", AO_VERSION, geometry, textures.digest(), [float(x) for x in bark_albedo], rays, bounces, seed)
+    if float(leaf_albedo_scale) != 1.0:  # only then, so that the entries baked before the knob stay valid
+        key = cache_key(key, "leaf_albedo_scale", float(leaf_albedo_scale))
 
     def build() -> dict:
         import mitsuba as mi
@@ -36,8 +38,39 @@ def cached_ao(asset: TreeAsset, textures: LeafTextureSet, *, bark_albedo, rays: 
 
             activate()
         bake = bake_ao_detail(asset.branches, asset.leaves, textures if asset.leaves.triangle_count else None,
-                              rays=rays, bounces=bounces, seed=seed, bark_albedo=tuple(bark_albedo), progress=progress)
+                              rays=rays, bounces=bounces, seed=seed, bark_albedo=tuple(bark_albedo), progress=progress,
+                              leaf_albedo_scale=float(leaf_albedo_scale))
         return {"branches": bake.branches, "leaves_front": bake.leaves_front, "leaves_back": bake.leaves_back}
 
     arrays, _ = cached_arrays("ao", f"{asset.name.replace('/', '_').replace('#', '_')}-{key}", build)
     return arrays
+
+
+def ao_for_params(asset: TreeAsset, textures: LeafTextureSet, *, bark_albedo, rays: int = 128, bounces: int = 2,
+                  seed: int = 0, leaf_albedo_scale: float = 1.0, bark_albedo_scale: float = 1.0,
+                  progress=None) -> dict[str, np.ndarray]:
+    """The AO bake with the bounce albedos of leaves and bark scaled by ``leaf_albedo_scale`` and
+    ``bark_albedo_scale`` (:class:`realtime.params.ShadingParams`).
+
+    With two bounces the bake is linear in the albedos (:mod:`realtime.bake.ao`: ``AO_2 = S + R S`` with
+    ``R = R_leaf + R_bark``, each linear in its albedo, over one fixed set of rays), so
+
+        AO_2(k_l, k_b) = S + k_l (A_l - S) + k_b (A - A_l)
+
+    with ``S`` the one-bounce bake, ``A_l`` the two-bounce bake with black bark and ``A`` the default
+    bake, all three from the same seed and therefore the same rays. Those three are baked once (cached
+    by content); any pair of scales then costs no bake at all. Other bounce counts bake the scaled
+    albedos directly, cached by content.
+    """
+    kl, kb = float(leaf_albedo_scale), float(bark_albedo_scale)
+    bark = tuple(float(x) for x in bark_albedo)
+    base = dict(rays=rays, seed=seed, progress=progress)
+    if kl == 1.0 and kb == 1.0:
+        return cached_ao(asset, textures, bark_albedo=bark, bounces=bounces, **base)
+    if bounces != 2:
+        scaled = tuple(min(kb * b, 0.999) for b in bark)
+        return cached_ao(asset, textures, bark_albedo=scaled, bounces=bounces, leaf_albedo_scale=kl, **base)
+    s = cached_ao(asset, textures, bark_albedo=bark, bounces=1, **base)
+    a_l = cached_ao(asset, textures, bark_albedo=(0.0, 0.0, 0.0), bounces=2, **base)
+    a = cached_ao(asset, textures, bark_albedo=bark, bounces=2, **base)
+    return {k: np.maximum(s[k] + kl * (a_l[k] - s[k]) + kb * (a[k] - a_l[k]), 0.0).astype(np.float32) for k in a}
