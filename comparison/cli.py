@@ -170,6 +170,53 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
     typer.echo(f"wrote {write_bench(report, out)} ({report['gl_renderer']})")
 
 
+@app.command()
+def tune(spec: Path = typer.Argument(None, help="tuning spec .toml (see docs/tuning.md); or use --preset"),
+         out: Path = typer.Option(..., "--out", help="output folder: study.db, tuned.toml, metrics.json, report.html"),
+         preset: str = typer.Option(None, help="a bundled spec: ao, leaf or shadows"),
+         trials: int = typer.Option(None, help="completed trials the study should hold (default: the spec's)"),
+         timeout: float = typer.Option(None, help="stop starting new trials after this many seconds"),
+         storage: str = typer.Option(None, help="optuna storage URL (default: sqlite:///OUT/study.db)"),
+         study_name: str = typer.Option(None, "--study-name", help="study name (default: canopy-tune-SPECNAME)"),
+         sampler: str = typer.Option(None, help="tpe, cmaes or random (default: the spec's, else tpe)"),
+         worker: int = typer.Option(0, help="this process's index when several share one study (seeds differ)"),
+         size: int = typer.Option(None, help="presets only: image side in pixels (default 128)"),
+         spp: int = typer.Option(None, help="presets only: reference samples per pixel"),
+         variant: str = typer.Option(None, help="Mitsuba variant (default: detected)"),
+         quiet: bool = typer.Option(False, "--quiet", help="no progress output")) -> None:
+    """Fit the real-time shading parameters to path-traced references (optuna; resumable SQLite study)."""
+    from comparison.tune.run import run_tune
+    from comparison.tune.spec import SAMPLERS, load_spec
+
+    if (spec is None) == (preset is None):
+        raise CanopyError("canopy tune: give a SPEC.toml or --preset ao|leaf|shadows (one of them)")
+    if sampler is not None and sampler not in SAMPLERS:
+        raise CanopyError(f"--sampler {sampler!r}: use {', '.join(SAMPLERS)}")
+    if worker < 0:
+        raise CanopyError(f"--worker {worker}: must be >= 0")
+    if spec is not None:
+        if size is not None or spp is not None:
+            raise CanopyError("--size and --spp apply to --preset only; a spec file names its own sizes and spp")
+        the_spec = load_spec(spec)
+    else:
+        from comparison.tune.presets import preset as get_preset
+
+        if size is not None and not 16 <= size <= 4096:
+            raise CanopyError(f"--size {size}: use 16 to 4096 pixels")
+        if spp is not None and spp < 8:
+            raise CanopyError(f"--spp {spp}: use at least 8")
+        the_spec = get_preset(preset, size=size or 128, spp=spp)
+    result = run_tune(the_spec, out, trials=trials, timeout=timeout, storage=storage, study_name=study_name,
+                      sampler=sampler, worker=worker, variant=variant, quiet=quiet)
+    if result.get("interrupted"):
+        raise typer.Exit(code=130)
+    typer.echo(f"tune {the_spec.name}: train {result['train']['default']:.5g} -> {result['train']['tuned']:.5g}, "
+               f"held out {result['held_out']['default']:.5g} -> {result['held_out']['tuned']:.5g} "
+               f"({result['trials']['completed']} trials)")
+    typer.echo(f"tuned: {(Path(out) / 'tuned.toml').resolve()}")
+    typer.echo(f"report: {(Path(out) / 'report.html').resolve()}")
+
+
 def main() -> None:
     """Console-script entry point: run the app, turning :class:`CanopyError` into one line and an exit code."""
     try:
