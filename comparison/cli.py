@@ -82,13 +82,19 @@ def validate(suite: str = typer.Option("quick", help="suite name"),
              spp: int = typer.Option(None, help="override every experiment's samples per pixel"),
              resolution: int = typer.Option(None, help="override the image size (square, pixels)"),
              only: str = typer.Option(None, help="run only the experiments (and sections: leaf, the leaf study) whose name starts with this"),
-             quiet: bool = typer.Option(False, "--quiet", help="no progress output")) -> None:
+             quiet: bool = typer.Option(False, "--quiet", help="no progress output"),
+             params: Path = typer.Option(None, "--params", help="shading parameters TOML for the real-time side (e.g. canopy tune's tuned.toml)")) -> None:
     """Run a validation suite; write OUT/report.html, OUT/metrics.json and every image. Exits 1 on failure."""
     from comparison.suites import get_suite
     from comparison.validate import run_suite
 
+    if params is not None:
+        from realtime.params import load_params
+
+        load_params(params)  # a bad file fails here, before any rendering
     result = run_suite(get_suite(suite), out, variant=variant, spp=spp,
-                       resolution=(resolution, resolution) if resolution else None, quiet=quiet, only=only)
+                       resolution=(resolution, resolution) if resolution else None, quiet=quiet, only=only,
+                       params_file=params)
     verdict = "passed" if result.passed else "FAILED"
     typer.echo(f"suite {suite} {verdict} in {result.timings_s['total']:.1f} s "
                f"({result.environment['mitsuba_variant']}, {result.environment['gl_renderer']})")
@@ -132,7 +138,8 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
           warmup: int = typer.Option(10, help="untimed frames first"),
           max_trees: int = typer.Option(100, help="largest grove of the trees experiment"),
           size: str = typer.Option(None, help="render every configuration at WxH instead (quick runs)"),
-          out: Path = typer.Option(Path("out/bench.json"), help="JSON report")) -> None:
+          out: Path = typer.Option(Path("out/bench.json"), help="JSON report"),
+          params: Path = typer.Option(None, "--params", help="shading parameters TOML (realtime.params)")) -> None:
     """GPU timer queries per pass, medians over many frames: the experiments of thesis section 6.4."""
     from rich.console import Console
     from rich.progress import Progress
@@ -140,6 +147,11 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
 
     from realtime.bench import EXPERIMENTS, bench_configs, run_bench, write_bench
 
+    shading_params = None
+    if params is not None:
+        from realtime.params import load_params
+
+        shading_params = load_params(params)
     experiments = tuple(experiment) if experiment else EXPERIMENTS
     configs = [c for c in bench_configs(experiments=experiments, tree_counts=tuple(n for n in (1, 4, 16, 100) if n <= max_trees))
                if c.trees <= max_trees]
@@ -153,7 +165,7 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
         configs = [_replace(c, width=w, height=h) for c in configs]
     with Progress(transient=True, console=Console(stderr=True)) as bar:
         task = bar.add_task("bench", total=len(configs))
-        report = run_bench(tree=tree, configs=configs, frames=frames, warmup=warmup,
+        report = run_bench(tree=tree, configs=configs, frames=frames, warmup=warmup, params=shading_params,
                            progress=lambda k, n, cfg: bar.update(task, completed=k, description=cfg.name))
     table = Table("experiment", "configuration", "CPU ms", "FPS", "GPU ms", *("shadow", "depth", "color", "post"),
                   title=f"canopy bench — {report['gl_renderer']}")

@@ -36,6 +36,8 @@ class RenderHooks:
 
     translucency: bool = True
     flip_v: bool = False
+    #: the real-time side's :class:`realtime.params.ShadingParams` (None: the defaults)
+    params: object | None = None
 
 
 @dataclass
@@ -152,7 +154,7 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
     overrides = dict(exp.render)
     test = render_scene(scene, camera=exp.camera, textures=textures,
                         options=RenderOptions(supersample=exp.supersample, translucency=hooks.translucency,
-                                              flip_v=hooks.flip_v, **overrides))
+                                              flip_v=hooks.flip_v, params=hooks.params, **overrides))
     timings["realtime"] = time.perf_counter() - t0
 
     n_spp = spp or exp.spp
@@ -207,12 +209,13 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
 
 def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, hooks: RenderHooks | None = None,
               spp: int | None = None, resolution: tuple[int, int] | None = None, console=None,
-              quiet: bool = False, only: str | None = None) -> SuiteResult:
+              quiet: bool = False, only: str | None = None, params_file: str | Path | None = None) -> SuiteResult:
     """Run ``suite``, write ``out_dir/metrics.json``, ``out_dir/report.html`` and every image.
 
     ``only``: run just the experiments whose name starts with this prefix (e.g. ``"leaf"``), plus the
     leaf study when ``"leaf"`` starts with it; the animation, visibility and AO-probe sections run only
-    without ``only``.
+    without ``only``. ``params_file``: a :mod:`realtime.params` TOML file (e.g. ``canopy tune``'s
+    ``tuned.toml``) whose values the experiments' real-time renders use; the report names it.
     """
     if only:
         picked = tuple(e for e in suite.experiments if e.name.startswith(only))
@@ -227,12 +230,23 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
     from reference.variant import activate
 
     hooks = hooks or RenderHooks()
+    if params_file is not None:
+        from realtime.params import load_params
+
+        hooks = replace(hooks, params=load_params(params_file))
     out_dir = Path(out_dir)
     console = console or Console(stderr=True, quiet=quiet)
     t_start = time.perf_counter()
     with console.status("probing Mitsuba variants (cached after the first run)"):
         chosen = activate(variant)
     result = SuiteResult(suite=suite.name, environment=_environment(chosen))
+    if hooks.params is not None:
+        from realtime.params import ShadingParams, params_digest
+
+        result.environment["shading_params_file"] = str(Path(params_file).resolve()) if params_file else "(in-process)"
+        result.environment["shading_params"] = ", ".join(
+            f"{k} = {v:g}" for k, v in hooks.params.to_dict().items() if v != getattr(ShadingParams(), k)) or "defaults"
+        result.environment["shading_params_digest"] = params_digest(hooks.params)
     result.timings_s["setup"] = time.perf_counter() - t_start
     texture_cache: dict = {}
     reference_cache: dict = {}

@@ -122,8 +122,9 @@ def _camera(scene: Scene, cfg: BenchConfig) -> Camera:
 
 
 def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = None, frames: int = 60,
-              warmup: int = 10, progress=None) -> dict:
-    """Run the configurations; returns the report dictionary (see the module docstring)."""
+              warmup: int = 10, progress=None, params=None) -> dict:
+    """Run the configurations; returns the report dictionary (see the module docstring). ``params``: a
+    :class:`realtime.params.ShadingParams` for every configuration (None: the defaults)."""
     from realtime.context import gl_info
 
     configs = configs if configs is not None else bench_configs()
@@ -148,7 +149,8 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
             from realtime.animation import AnimationParams
 
             animation = AnimationParams(wind=(0.05, 0.0, 0.02), wind_strength=1.0, simplified=cfg.simplified)
-        options = RenderOptions(supersample=1, shading=cfg.shading, shadows=ShadowSettings(size=cfg.shadow_size),
+        options = RenderOptions(supersample=1, shading=cfg.shading, params=params,
+                                shadows=ShadowSettings(size=cfg.shadow_size),
                                 animation=animation, animation_mode=cfg.animation_mode)
         pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(), render_options=options)
         cam = _camera(scene, cfg)
@@ -173,6 +175,7 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
         "machine": platform.node(),
         "platform": platform.platform(),
         "tree": tree,
+        "shading_params": None if params is None else params.to_dict(),
         "frames": frames,
         "warmup": warmup,
         "thesis_table_6_1": THESIS_TABLE_6_1,

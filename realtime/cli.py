@@ -16,17 +16,21 @@ def render(scene: str = typer.Argument(..., help="scene name or path to a scene 
            camera: str = typer.Option(None, help="camera name (default: the scene's default camera)"),
            width: int = typer.Option(None, help="override the camera's image width"),
            height: int = typer.Option(None, help="override the camera's image height"),
-           supersample: int = typer.Option(4, help="sub-pixels per pixel along each axis")) -> None:
+           supersample: int = typer.Option(4, help="sub-pixels per pixel along each axis"),
+           params: Path = typer.Option(None, "--params", help="shading parameters TOML (realtime.params; e.g. canopy tune's tuned.toml)")) -> None:
     """Render SCENE to OUT (linear radiance + coverage alpha)."""
     from realtime.forward import RenderOptions, render_scene
     from scenes.catalogue import get_scene
     from scenes.imageio import write_image
 
+    from realtime.params import load_params
+
+    shading = load_params(params) if params is not None else None
     sc = get_scene(scene)
     cam_name = camera or sc.default_camera
     cam = sc.camera(cam_name)
     sc.cameras[cam_name] = replace(cam, width=width or cam.width, height=height or cam.height).validate()
-    image = render_scene(sc, camera=cam_name, options=RenderOptions(supersample=supersample))
+    image = render_scene(sc, camera=cam_name, options=RenderOptions(supersample=supersample, params=shading))
     typer.echo(f"wrote {write_image(out, image)}")
 
 

@@ -34,14 +34,21 @@ def view(scene: str = typer.Argument("tree-dense", help="scene name or path to a
          record_to: Path = typer.Option(None, "--record-to", help="file the GUI's 'save' writes the path to"),
          frames: int = typer.Option(0, help="render this many frames, then exit (0: until the window closes)"),
          screenshot: Path = typer.Option(None, help="with --frames: save the last frame, GUI included (.png)"),
-         vsync: bool = typer.Option(True, "--vsync/--no-vsync", help="wait for the display's refresh")) -> None:
+         vsync: bool = typer.Option(True, "--vsync/--no-vsync", help="wait for the display's refresh"),
+         params: Path = typer.Option(None, "--params", help="start from these shading parameters (TOML, realtime.params); the GUI's save writes them back"),
+         params_save_to: Path = typer.Option(None, "--params-save-to", help="file the GUI's 'save parameters' writes (default: --params, else shading-params.toml)")) -> None:
     """Open SCENE in a window: fly camera (WASD + mouse), GUI for every pass and parameter, frame times."""
     from realtime.viewer.app import ViewerOptions, format_stats, run_viewer
 
+    if params is not None:
+        from realtime.params import load_params
+
+        load_params(params)  # a bad file fails here, before a window opens
     stats = run_viewer(ViewerOptions(scene=scene, camera=camera, width=width, height=height,
                                      render_scale=render_scale, backend=backend, frames=frames,
                                      screenshot=screenshot, path=path, record_to=record_to,
-                                     shadow_size=shadow_size, ao=ao, vsync=vsync))
+                                     shadow_size=shadow_size, ao=ao, vsync=vsync, params=params,
+                                     params_save_to=params_save_to))
     typer.echo(format_stats(stats))
 
 

@@ -74,6 +74,10 @@ class ViewerOptions:
     ao: bool = True
     vsync: bool = True
     visible: bool = True
+    #: the shading parameters (realtime.params) to start from: a TOML file, or None for the defaults
+    params: Path | None = None
+    #: where the GUI's "save parameters" writes them (default: the --params file, else shading-params.toml)
+    params_save_to: Path | None = None
 
 
 def _load_animation_params():
@@ -105,7 +109,11 @@ class Viewer:
         # the viewer's own sun: catalogue scenes may share one Sun object
         scene.sun = replace(scene.sun)
         self.settings = PipelineSettings()
-        self.render_options = RenderOptions(supersample=1, shadows=ShadowSettings(size=options.shadow_size).validate())
+        from realtime.params import ShadingParams, load_params
+
+        self.params = load_params(options.params) if options.params is not None else ShadingParams()
+        self.render_options = RenderOptions(supersample=1, shadows=ShadowSettings(size=options.shadow_size).validate(),
+                                            params=self.params)
         if hasattr(self.render_options, "ao"):
             self.render_options.ao = bool(options.ao)
         self.textures = texture_set_for(scene.leaf_textures, scene.base_dir)
@@ -219,6 +227,24 @@ class Viewer:
             new = replace(renderer.shadow.settings, **changes).validate()
             renderer.shadow.settings = new
             self.render_options.shadows = renderer.options.shadows = new
+            # the shading parameters hold the same three numbers: keep them in step
+            self.params = self.params.changed(shadow_bias_constant=float(new.bias_constant),
+                                              shadow_bias_slope=float(new.bias_slope),
+                                              shadow_filter_radius=float(new.poisson_radius))
+            renderer.params = renderer.options.params = self.render_options.params = self.params
+
+    def set_params(self, params) -> None:
+        """New :class:`realtime.params.ShadingParams` on the live renderer (re-bakes only when needed)."""
+        self.params = params
+        self.render_options.params = params
+        self.pipeline.renderer.set_params(params)
+
+    def save_params(self, path=None) -> Path:
+        """Write the current shading parameters as TOML (``canopy ... --params`` reads it back)."""
+        from realtime.params import write_params
+
+        target = Path(path or self.options.params_save_to or self.options.params or "shading-params.toml")
+        return write_params(self.params, target, info={"saved_by": "canopy view", "scene": self.scene.name})
 
     # -- events -----------------------------------------------------------------------------------
     def on_resize(self, width: int, height: int) -> None:
@@ -400,6 +426,8 @@ class Viewer:
             self._draw_shadows(imgui)
         if imgui.collapsing_header("Forward pass"):
             self._draw_forward(imgui)
+        if imgui.collapsing_header("Shading parameters"):
+            self._draw_params(imgui)
         if imgui.collapsing_header("Animation"):
             self._draw_animation(imgui)
         imgui.pop_item_width()
@@ -535,6 +563,29 @@ class Viewer:
         changed = edit_dataclass(edited, skip=("size", "filter"), ranges=SHADOW_RANGES, id_prefix="shadow.")
         if changed:
             self.set_shadow_settings(**{k: getattr(edited, k) for k in changed})
+
+    def _draw_params(self, imgui) -> None:
+        """One slider per :data:`realtime.params.PARAMS` knob over its allowed range; a save button."""
+        from realtime.params import PARAMS
+
+        values = {}
+        for name, spec in PARAMS.items():
+            hit, v = imgui.slider_float(f"{name}##param.{name}", float(getattr(self.params, name)), spec.lo, spec.hi,
+                                        "%.3f")
+            if hit:
+                values[name] = float(v)
+        if values:
+            self.set_params(self.params.changed(**values))
+        if imgui.button("defaults##params"):
+            from realtime.params import ShadingParams
+
+            self.set_params(ShadingParams())
+        imgui.same_line()
+        if imgui.button("save parameters"):
+            try:
+                self.status = f"saved {self.save_params()}"
+            except (OSError, CanopyError) as exc:
+                self.status = f"could not save the parameters: {exc}"
 
     def _draw_forward(self, imgui) -> None:
         o = self.pipeline.renderer.options
