@@ -183,16 +183,35 @@ class Evaluator:
         self.targets.clear()
 
 
-def view_errors(reference: np.ndarray, test: np.ndarray, terms=("relmse",)) -> dict[str, float]:
-    """The objective's terms for one view, over the pixels the reference covers (alpha >= 0.5)."""
-    from comparison.metrics.compare import COVERAGE_THRESHOLD, RELATIVE_EPSILON
-    from comparison.metrics.pixel import relmse_map
+#: a pixel counts when both images cover it fully (alpha at least this): silhouette pixels, where the
+#: two renderers' coverage differs (thin twigs under supersampling against the path tracer's area
+#: integral), carry an error no shading parameter can change; the suites report it as coverage_mismatch
+FULL_COVERAGE = 0.999
 
-    mask = reference[..., 3] >= COVERAGE_THRESHOLD if reference.shape[-1] == 4 else np.ones(reference.shape[:2], bool)
+
+def covered_mask(reference: np.ndarray, test: np.ndarray) -> np.ndarray:
+    """Pixels fully covered in both images (:data:`FULL_COVERAGE`); all pixels for RGB images."""
+    mask = np.ones(reference.shape[:2], bool)
+    for img in (reference, test):
+        if img.shape[-1] == 4:
+            mask &= img[..., 3] >= FULL_COVERAGE
+    return mask
+
+
+def view_errors(reference: np.ndarray, test: np.ndarray, terms=("relmse",)) -> dict[str, float]:
+    """The objective's terms for one view over the pixels both images cover fully (:func:`covered_mask`),
+    plus ``luminance_ratio`` (mean test over mean reference luminance there) and ``pixels``."""
+    from comparison.metrics.compare import RELATIVE_EPSILON
+    from comparison.metrics.pixel import relmse_map
+    from comparison.metrics.tonemap import REC709_LUMINANCE
+
+    mask = covered_mask(reference, test)
     if not mask.any():
-        raise CanopyError("the reference covers no pixel of this view; aim the camera at the scene")
+        raise CanopyError("no pixel of this view is covered by both renders; aim the camera at the scene")
     ref, tst = reference[..., :3].astype(np.float64), test[..., :3].astype(np.float64)
-    out = {}
+    y_ref = float((ref[mask] @ REC709_LUMINANCE).mean())
+    out = {"luminance_ratio": float((tst[mask] @ REC709_LUMINANCE).mean()) / max(y_ref, 1e-12),
+           "pixels": int(mask.sum())}
     if "relmse" in terms:
         out["relmse"] = float(np.asarray(relmse_map(ref, tst, epsilon=RELATIVE_EPSILON))[mask].mean())
     if "flip" in terms or "ciede2000" in terms:

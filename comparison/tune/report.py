@@ -56,7 +56,8 @@ def render_tune_report(result: dict, plot: str | None) -> str:
     vrow = "".join(
         f"<tr><td>{e(name)}</td><td>{e(v['set'])}</td><td class=num>{_fmt(v['default']['objective'])}</td>"
         f"<td class=num>{_fmt(v['tuned']['objective'])}</td>"
-        f"<td class=num>{(v['tuned']['objective'] / v['default']['objective'] - 1) * 100 if v['default']['objective'] else 0:+.1f} %</td></tr>"
+        f"<td class=num>{(v['tuned']['objective'] / v['default']['objective'] - 1) * 100 if v['default']['objective'] else 0:+.1f} %</td>"
+        f"<td class=num>{v['default']['luminance_ratio']:.3f}</td><td class=num>{v['tuned']['luminance_ratio']:.3f}</td></tr>"
         for name, v in result["views"].items())
     imp = result.get("importances") or {}
     irow = "".join(f"<tr><td>{e(k)}</td><td class=num>{v:.3f}</td></tr>" for k, v in imp.items()) or \
@@ -67,7 +68,7 @@ def render_tune_report(result: dict, plot: str | None) -> str:
         "<!doctype html><html><head><meta charset='utf-8'>",
         f"<title>Canopy tune: {e(result['spec'])}</title><style>{_CSS}</style><script>{_JS}</script></head><body>",
         f"<h1>Canopy tune — <code>{e(result['spec'])}</code></h1>",
-        f"<p>Objective {e(json.dumps(result['objective']))} over the reference's covered pixels, mean over views. "
+        f"<p>Objective {e(json.dumps(result['objective']))} over the pixels both renders cover fully (silhouettes left out), mean over views. "
         f"{result['trials']['completed']} trials in study <code>{e(result['study'])}</code>; best: trial "
         f"{result['trials']['best']}. Spec digest {e(result['spec_digest'])}.</p>",
         "<div class=row><div><h3>Objective</h3><table><tr><th></th><th>defaults</th><th>tuned</th></tr>"
@@ -79,7 +80,7 @@ def render_tune_report(result: dict, plot: str | None) -> str:
         "<h2>Parameters</h2><table><tr><th>parameter</th><th>default</th><th>tuned</th><th>unit</th><th></th></tr>"
         f"{prow}</table>",
         f"<h2>Parameter importances (optuna, fANOVA)</h2><table><tr><th>parameter</th><th>importance</th></tr>{irow}</table>",
-        "<h2>Error per view</h2><table><tr><th>view</th><th>set</th><th>defaults</th><th>tuned</th><th>change</th></tr>"
+        "<h2>Error per view</h2><table><tr><th>view</th><th>set</th><th>defaults</th><th>tuned</th><th>change</th><th>luminance ratio, defaults</th><th>tuned</th></tr>"
         f"{vrow}</table>",
     ]
     for name, v in result.get("images", {}).items():

@@ -39,8 +39,8 @@ A spec is a TOML file (or a preset, :mod:`comparison.tune.presets`)::
 Every key is checked; a bad spec raises a one-line :class:`~scenes.errors.CanopyError` naming the
 file and the fix.
 
-The objective of a view is a weighted sum of image errors over the pixels the reference covers
-(alpha >= 0.5): ``relmse`` (the suites' relative MSE, :func:`comparison.metrics.pixel.relmse_map`,
+The objective of a view is a weighted sum of image errors over the pixels both images cover fully
+(alpha >= 0.999; silhouette pixels are left out, :func:`comparison.tune.engine.covered_mask`): ``relmse`` (the suites' relative MSE, :func:`comparison.metrics.pixel.relmse_map`,
 eps = 1e-2), ``flip`` (mean LDR-FLIP) and ``ciede2000`` (mean Delta E 2000), the last two on images
 tone mapped with the reference's exposure; the objective of a set of views is their mean.
 """
