@@ -88,8 +88,8 @@ def test_ao_preset_lowers_the_held_out_error(tmp_path, mitsuba_variant):
     from comparison.tune.presets import preset
     from comparison.tune.run import run_tune
 
-    spec = preset("ao", size=40, spp=64)
-    result = run_tune(spec, tmp_path / "ao", trials=16, quiet=True)
+    spec = preset("ao", size=64, spp=128)
+    result = run_tune(spec, tmp_path / "ao", trials=24, quiet=True)
     assert result["held_out"]["tuned"] < result["held_out"]["default"]
     assert result["train"]["tuned"] <= result["train"]["default"]
     data = json.loads((tmp_path / "ao" / "metrics.json").read_text())
