@@ -3,7 +3,9 @@
 :class:`ShadingParams` holds every continuous parameter of the real-time side that ``canopy tune`` may
 fit against the path tracer. Each field's default is the thesis's (or, where the thesis has no such
 knob, the value that reproduces the thesis's model exactly: a scale of 1, an extra term of 0), so
-``ShadingParams()`` renders exactly what the renderer rendered before the parameters existed.
+``ShadingParams()`` renders exactly what the renderer rendered before the parameters existed, except
+for the shadow bias and filter radius, whose defaults ``canopy tune --preset shadows`` fitted
+(docs/tuning.md; they live in :class:`realtime.shadow.ShadowSettings` too).
 :data:`PARAMS` gives, per field, its unit, its physically sensible range and whether changing it needs a
 re-bake (:attr:`ParamSpec.rebake`: ``"ao"`` the AO bake, ``"hl2"`` the HL2 bake, None a uniform).
 
@@ -102,9 +104,9 @@ class ShadingParams:
     ao_bark_albedo_scale: float = 1.0
     indirect_sun: float = 0.0
     sky_scale: float = 1.0
-    shadow_bias_constant: float = 1.0
-    shadow_bias_slope: float = 2.5
-    shadow_filter_radius: float = 1.5
+    shadow_bias_constant: float = 0.72    # canopy tune --preset shadows (realtime.shadow.ShadowSettings)
+    shadow_bias_slope: float = 1.75
+    shadow_filter_radius: float = 1.23
 
     def __post_init__(self) -> None:
         for f in fields(self):

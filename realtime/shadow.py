@@ -31,13 +31,17 @@ SHADOW_SIZES = (1024, 2048, 4096)
 @dataclass
 class ShadowSettings:
     """``size``: 1024, 2048 (default) or 4096 texels; ``filter``: off, pcf, poisson12 (default), vsm;
-    ``bias_constant`` and ``bias_slope`` in texels; ``poisson_radius`` in texels."""
+    ``bias_constant`` and ``bias_slope`` in texels; ``poisson_radius`` in texels.
+
+    The bias and radius defaults are ``canopy tune --preset shadows``'s (docs/tuning.md): fitted against
+    ray-traced sun visibility on tree-dense-ci near and far (128x128, CPU box, llvm_ad_rgb), they lowered
+    the held-out error (inside camera, a second sun) by 24 % from the earlier 1.0 / 2.5 / 1.5."""
 
     size: int = 2048
     filter: str = "poisson12"
-    bias_constant: float = 1.0
-    bias_slope: float = 2.5
-    poisson_radius: float = 1.5
+    bias_constant: float = 0.72
+    bias_slope: float = 1.75
+    poisson_radius: float = 1.23
 
     def validate(self) -> "ShadowSettings":
         if self.size not in SHADOW_SIZES:

@@ -25,6 +25,7 @@ from scenes.errors import CanopyError
 __all__ = ["Evaluator", "reference_image", "view_errors", "objective_value", "REFERENCE_VERSION"]
 
 REFERENCE_VERSION = 1
+LEAF_SCENE = "leaf-study"   # comparison.tune.leaf.LEAF_SCENE (kept here to avoid the import)
 
 
 def _flat_bark(scene):
@@ -119,6 +120,10 @@ class Evaluator:
         self.suns: dict[str, object] = {}
         self.targets: dict[tuple[int, int], tuple] = {}
         self.supersample = int(dict(spec.render).get("supersample", 2))
+        #: per view name, a factor both images of that view are scored at (leaf views: 1 / the reference's
+        #: mean luminance, comparison.tune.leaf)
+        self.view_scale: dict[str, float] = {}
+        self._leaf = None
         if self.supersample < 1:
             raise CanopyError(f"{spec.source}: [render] supersample = {self.supersample} must be >= 1")
 
@@ -127,6 +132,18 @@ class Evaluator:
         from scenes.catalogue import get_scene
         from scenes.textures import texture_set_for
 
+        if view.scene == LEAF_SCENE:
+            key = (view.scene, view.camera)
+            if key not in self.renderers:
+                leaf = self.leaf_target()
+                scene = leaf.scene(view)
+                self.renderers[key] = SceneRenderer(scene, textures=leaf.textures,
+                                                    options=leaf.render_options(self.spec, params), ctx=self.ctx)
+                self.scenes[key], self.suns[key] = scene, scene.sun
+            r = self.renderers[key]
+            if r.params != params:
+                r.set_params(params)
+            return r
         if view.scene not in self.renderers:
             scene = get_scene(view.scene)
             textures = texture_set_for(scene.leaf_textures, scene.base_dir)
@@ -140,6 +157,13 @@ class Evaluator:
             r.set_params(params)
         return r
 
+    def leaf_target(self):
+        if self._leaf is None:
+            from comparison.tune.leaf import LeafTarget
+
+            self._leaf = LeafTarget()
+        return self._leaf
+
     def _target(self, w: int, h: int):
         if (w, h) not in self.targets:
             color = self.ctx.texture((w, h), 4, dtype="f4")
@@ -152,9 +176,11 @@ class Evaluator:
         """The real-time image of ``view`` under ``params``: H x W x 4 float32, as
         :func:`realtime.forward.render_scene` returns it (box-filtered supersamples, the sky composited)."""
         r = self._renderer(view, params)
-        scene = self.scenes[view.scene]
-        scene.sun = replace(self.suns[view.scene], direction=view.sun) if view.sun is not None else self.suns[view.scene]
-        cam = replace(scene.camera(view.camera), width=view.width, height=view.height)
+        leaf = view.scene == LEAF_SCENE
+        key = (view.scene, view.camera) if leaf else view.scene
+        scene = self.scenes[key]
+        scene.sun = replace(self.suns[key], direction=view.sun) if view.sun is not None else self.suns[key]
+        cam = replace(scene.camera("ortho" if leaf else view.camera), width=view.width, height=view.height)
         s = self.supersample
         w, h = view.width * s, view.height * s
         fbo = self._target(w, h)
@@ -170,6 +196,12 @@ class Evaluator:
         if r.options.sky and scene.sky.model != "constant":
             image = image.copy()
             image[..., :3] += (1.0 - image[..., 3:4]) * scene.sky_radiance(cam.pixel_directions()).astype(np.float32)
+        if leaf:
+            image = self.leaf_target().orient(image, view)
+        k = self.view_scale.get(view.name)
+        if k is not None:
+            image = image.copy()
+            image[..., :3] *= k
         return np.ascontiguousarray(image, dtype=np.float32)
 
     def release(self) -> None:

@@ -300,6 +300,17 @@ def _reference(spec: TuneSpec, view: View, evaluator: Evaluator) -> np.ndarray:
     if spec.reference_kind == "realtime":
         values = dict(dict(spec.reference).get("params", ()))
         return evaluator.render(view, ShadingParams(**values))
+    if view.scene == "leaf-study":
+        from comparison.metrics.tonemap import REC709_LUMINANCE
+        from reference.variant import active_variant
+
+        ref = evaluator.leaf_target().reference(spec, view, active_variant())
+        inside = ref[..., 3] >= 0.999
+        k = 1.0 / max(float((ref[..., :3][inside] @ REC709_LUMINANCE).mean()), 1e-30)
+        evaluator.view_scale[view.name] = k
+        ref = ref.copy()
+        ref[..., :3] *= k
+        return ref
     return reference_image(spec, view)
 
 

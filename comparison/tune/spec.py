@@ -226,6 +226,11 @@ def _check_scenes(views, source: str) -> None:
 
     seen = {}
     for v in views:
+        if v.scene == "leaf-study":   # comparison.tune.leaf: the leaf study's leaf
+            if v.camera not in ("orthographic-front", "orthographic-back") or v.sun is None:
+                raise _err(source, f"view {v.name}: a leaf-study view needs camera orthographic-front or "
+                                   f"orthographic-back and a sun direction in the leaf frame")
+            continue
         if v.scene not in seen:
             try:
                 seen[v.scene] = get_scene(v.scene)
