@@ -188,7 +188,10 @@ def params_toml(params: ShadingParams, *, info: dict | None = None, only_changed
     doc = {"params": values}
     if info:
         doc["tune"] = info
-    head = "".join(f"# {k}: {PARAMS[k].doc} [{PARAMS[k].lo:g}, {PARAMS[k].hi:g}] {PARAMS[k].unit}; default "
+    def unit(k):
+        return "" if PARAMS[k].unit == "1" else f" {PARAMS[k].unit}"
+
+    head = "".join(f"# {k}: {PARAMS[k].doc}; range [{PARAMS[k].lo:g}, {PARAMS[k].hi:g}]{unit(k)}, default "
                    f"{getattr(default, k):g}\n" for k in values)
     return head + tomli_w.dumps(doc)
 

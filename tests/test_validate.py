@@ -85,3 +85,19 @@ def test_animation_section(tmp_path):
     frames = lambda img: np.split(img, 6, axis=1)  # noqa: E731
     motion = [np.mean([np.abs(f - frames(img)[0]).mean() for f in frames(img)[1:]]) for img in (slight, strong)]
     assert motion[1] > motion[0] > 0
+
+
+def test_params_file_reaches_the_renders_and_the_report(tmp_path, mitsuba_variant):
+    """``--params`` (canopy tune's tuned.toml): the real-time side renders with it and the report names it."""
+    params = tmp_path / "tuned.toml"
+    params.write_text("[params]\nsky_scale = 3.0\n[tune]\nspec = 'test'\n")
+    kw = dict(resolution=(32, 32), spp=32, quiet=True, only="leaf-front")
+    plain = run_suite(get_suite("quick"), tmp_path / "plain", **kw)
+    tuned = run_suite(get_suite("quick"), tmp_path / "tuned", params_file=params, **kw)
+    assert tuned.environment["shading_params_file"] == str(params.resolve())
+    assert "sky_scale = 3" in tuned.environment["shading_params"]
+    assert "shading_params_file" not in plain.environment
+    assert tuned.experiments[0].metrics["relmse"] > plain.experiments[0].metrics["relmse"]
+    assert str(params.resolve()) in (tmp_path / "tuned" / "report.html").read_text()
+    data = json.loads((tmp_path / "tuned" / "metrics.json").read_text())
+    assert data["environment"]["shading_params_file"] == str(params.resolve())
