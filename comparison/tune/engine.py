@@ -124,6 +124,7 @@ class Evaluator:
         #: mean luminance, comparison.tune.leaf)
         self.view_scale: dict[str, float] = {}
         self._leaf = None
+        self._sky: dict[str, np.ndarray] = {}
         if self.supersample < 1:
             raise CanopyError(f"{spec.source}: [render] supersample = {self.supersample} must be >= 1")
 
@@ -195,7 +196,9 @@ class Evaluator:
             image = image.reshape(view.height, s, view.width, s, 4).mean(axis=(1, 3))
         if r.options.sky and scene.sky.model != "constant":
             image = image.copy()
-            image[..., :3] += (1.0 - image[..., 3:4]) * scene.sky_radiance(cam.pixel_directions()).astype(np.float32)
+            if view.name not in self._sky:   # the seen sky depends on the camera and the sun only
+                self._sky[view.name] = scene.sky_radiance(cam.pixel_directions()).astype(np.float32)
+            image[..., :3] += (1.0 - image[..., 3:4]) * self._sky[view.name]
         if leaf:
             image = self.leaf_target().orient(image, view)
         k = self.view_scale.get(view.name)
