@@ -82,14 +82,16 @@ def shade_bark(*, normal, tangent, world, uv, camera_pos, sun_dir, sun_irradianc
                albedo: Callable[[np.ndarray], np.ndarray], normal_map: Callable[[np.ndarray], np.ndarray],
                height: Callable[[np.ndarray], np.ndarray], parallax_scale: float, mean_albedo=None,
                mode: str = "parallax", repeat: float = 1.0, sky_model: int = 0, sky_radiance=(0.0, 0.0, 0.0),
-               ao=1.0) -> np.ndarray:
+               ao=1.0, params=None) -> np.ndarray:
     """Radiance (P, 3) of P bark fragments (see the module docstring).
 
     Geometry: ``normal`` (P, 3) interpolated normal, ``tangent`` (P, 4), ``world`` (P, 3), ``uv`` (P, 2)
     the mesh's texture coordinates (scaled by ``repeat`` here).
     Textures are callables from uv (P, 2) to samples: ``albedo`` -> (P, 3), ``normal_map`` -> (P, 3)
     (signed, not necessarily unit), ``height`` -> (P,) in [0, 1]. ``mean_albedo``: mode "lambert"'s
-    constant. ``visibility``: the shadow-map factor (scalar or (P,)); ``ao`` (3,) or (P, 3)."""
+    constant. ``visibility``: the shadow-map factor (scalar or (P,)); ``ao`` (3,) or (P, 3).
+    ``params``: a :class:`realtime.params.ShadingParams` for the ambient term
+    (:func:`realtime.leaf_shading.ambient_irradiance`; None: the defaults, ``E_sky AO``)."""
     if mode not in BARK_MODES:
         raise ValueError(f"bark mode '{mode}': use {', '.join(BARK_MODES)}")
     f64 = lambda a: np.asarray(a, np.float64)  # noqa: E731
@@ -114,5 +116,12 @@ def shade_bark(*, normal, tangent, world, uv, camera_pos, sun_dir, sun_irradianc
     facing = (_dot(N, l) > 0.0).astype(np.float64)
     vis = facing * np.broadcast_to(f64(visibility), facing.shape)
     E_sun = np.asarray(sun_irradiance, np.float64)[None, :] * vis[:, None]
-    E_sky = sky_irradiance(n, sky_model, sky_radiance) * np.broadcast_to(f64(ao), N.shape)
+    if params is None:
+        E_sky = sky_irradiance(n, sky_model, sky_radiance) * np.broadcast_to(f64(ao), N.shape)
+    else:
+        from realtime.leaf_shading import ambient_irradiance
+
+        E_sky = ambient_irradiance(n, ao, sun_irradiance, sky_model=sky_model, sky_radiance=sky_radiance,
+                                   ao_strength=params.ao_strength, sky_scale=params.sky_scale,
+                                   indirect_sun=params.indirect_sun)
     return R / np.pi * (E_sun * np.maximum(_dot(n, l), 0.0)[:, None] + E_sky)

@@ -29,7 +29,7 @@ import numpy as np
 from realtime.translucency.hl2 import hl2_weights
 
 __all__ = ["beckmann_d", "fresnel_dielectric", "cook_torrance_g", "cook_torrance_radiance", "sky_irradiance",
-           "shade_leaf", "hl2_maps", "TRANSLUCENCY_MODELS"]
+           "ambient_irradiance", "shade_leaf", "hl2_maps", "TRANSLUCENCY_MODELS"]
 
 TRANSLUCENCY_MODELS = {"hl2": 0, "lambertian": 1}
 
@@ -81,15 +81,31 @@ def sky_irradiance(n, model: int, radiance):
     return np.pi * L * 0.5 * (1.0 + n[..., 1:2])
 
 
+def ambient_irradiance(n, ao, sun_irradiance, *, sky_model: int, sky_radiance, ao_strength: float = 1.0,
+                       sky_scale: float = 1.0, indirect_sun: float = 0.0):
+    """lib/ambient.glsl: ``AO^k (s_sky E_sky(n) + k_ind E_sun)`` (realtime.params.ShadingParams)."""
+    a = np.maximum(np.broadcast_to(np.asarray(ao, np.float64), n.shape), 1e-6) ** float(ao_strength)
+    return a * (sky_scale * sky_irradiance(n, sky_model, sky_radiance)
+                + indirect_sun * np.asarray(sun_irradiance, np.float64))
+
+
 def shade_leaf(*, normal, tangent, world, camera_pos, sun_dir, sun_irradiance, visibility=1.0,
                front_albedo, back_albedo, front_normal, back_normal, front_translucency, back_translucency,
                hl2_front_lit, hl2_back_lit, tint_front, tint_back, roughness, ior,
                sky_model: int = 0, sky_radiance=(0.0, 0.0, 0.0), ao_front=1.0, ao_back=1.0,
-               translucency_enabled: bool = True, translucency_model: str = "hl2") -> np.ndarray:
+               translucency_enabled: bool = True, translucency_model: str = "hl2", params=None) -> np.ndarray:
     """Radiance (P, 3) of P fragments. Geometry: ``normal`` (P, 3) interpolated front normal, ``tangent``
     (P, 4), ``world`` (P, 3). Texture samples at each fragment's uv: ``*_albedo`` / ``*_normal`` /
     ``*_translucency`` (P, 3) (normals as stored, signed, not necessarily unit), ``hl2_*_lit`` (P, 3, 3):
-    [fragment, basis i, RGB], ``tint_*`` (P, 3). ``visibility``: the shadow-map factor (scalar or (P,))."""
+    [fragment, basis i, RGB], ``tint_*`` (P, 3). ``visibility``: the shadow-map factor (scalar or (P,)).
+    ``params``: a :class:`realtime.params.ShadingParams` (None: the defaults): the translucency factor on
+    all transmitted light, the roughness scale (m clamped to [1e-3, 1]) and the ambient of
+    :func:`ambient_irradiance`; ``roughness`` is the material's."""
+    from realtime.params import ShadingParams
+
+    p = params or ShadingParams()
+    roughness = min(max(float(roughness) * p.roughness_scale, 1e-3), 1.0)
+    tscale = np.asarray(p.translucency_rgb(), np.float64)
     f64 = lambda a: np.asarray(a, np.float64)  # noqa: E731
     N = _unit(f64(normal))
     tg = f64(tangent)
@@ -122,13 +138,15 @@ def shade_leaf(*, normal, tangent, world, camera_pos, sun_dir, sun_irradiance, v
         coeff_back_view = np.einsum("pi,pic->pc", w, f64(hl2_front_lit)) * f64(tint_back)
         coeff = np.where(fr, coeff_front_view, coeff_back_view)
         trans = E * np.maximum(lts[:, 2], 0.0)[:, None] * coeff
-    trans = trans * float(bool(translucency_enabled))
+    trans = trans * float(bool(translucency_enabled)) * tscale
     direct = np.where(lit[:, None], reflect, trans)
     aof = np.broadcast_to(f64(ao_front), N.shape)
     aob = np.broadcast_to(f64(ao_back), N.shape)
-    E_view = sky_irradiance(Ns, sky_model, sky_radiance) * np.where(fr, aof, aob)
-    E_other = sky_irradiance(-Ns, sky_model, sky_radiance) * np.where(fr, aob, aof)
-    return direct + (R * E_view + Tr * E_other) / np.pi
+    amb = dict(sky_model=sky_model, sky_radiance=sky_radiance, ao_strength=p.ao_strength, sky_scale=p.sky_scale,
+               indirect_sun=p.indirect_sun)
+    E_view = ambient_irradiance(Ns, np.where(fr, aof, aob), sun_irradiance, **amb)
+    E_other = ambient_irradiance(-Ns, np.where(fr, aob, aof), sun_irradiance, **amb)
+    return direct + (R * E_view + Tr * tscale * E_other) / np.pi
 
 
 def hl2_maps(textures, material, mode: str = "510nm", *, directions: int = 128) -> dict[str, np.ndarray]:

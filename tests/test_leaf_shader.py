@@ -112,7 +112,7 @@ def pixel_inputs(scene):
     return x, u, v, (t, b, n)
 
 
-def reference(scene, material, *, textures_fn=affine, maps=None, translucency_model="hl2", sky=True):
+def reference(scene, material, *, textures_fn=affine, maps=None, translucency_model="hl2", sky=True, params=None):
     x, u, v, (t, b, n) = pixel_inputs(scene)
     P = x.reshape(-1, 3)
     uf, vf = u.ravel(), v.ravel()
@@ -126,7 +126,8 @@ def reference(scene, material, *, textures_fn=affine, maps=None, translucency_mo
         front_normal=tex("normal"), back_normal=tex("back_normal"), front_translucency=tex("translucency"),
         back_translucency=tex("back_translucency"), hl2_front_lit=hl2("front"), hl2_back_lit=hl2("back"),
         tint_front=tex("tint_front"), tint_back=tex("tint_back"), roughness=material.roughness, ior=material.ior,
-        sky_model=model, sky_radiance=L if sky else (0.0, 0.0, 0.0), translucency_model=translucency_model)
+        sky_model=model, sky_radiance=L if sky else (0.0, 0.0, 0.0), translucency_model=translucency_model,
+        params=params)
     return out.reshape(u.shape + (3,)), u, v
 
 
@@ -163,6 +164,26 @@ def test_gl_matches_numpy(monkeypatch, camera, sun):
     ref, u, v = reference(scene, MATERIAL)
     m = (image[..., 3] == 1.0) & (u > 0.06) & (u < 0.94) & (v > 0.06) & (v < 0.94)
     assert m.sum() > 100
+    np.testing.assert_allclose(image[m][:, :3], ref[m], rtol=1e-3, atol=1e-4 * float(ref[m].max()))
+
+
+@pytest.mark.parametrize("camera, sun", [pytest.param(CAMERAS["front"], SUN, id="front-sun-front"),
+                                         pytest.param(CAMERAS["front"], SUN_BEHIND, id="front-sun-back"),
+                                         pytest.param(mirror_camera(None, SUN, +1), SUN, id="mirror-front")])
+def test_gl_matches_numpy_with_shading_params(monkeypatch, camera, sun):
+    """realtime.params in the shader (translucency tint, roughness scale, sky scale, indirect sun; AO off,
+    so its strength is moot) against the NumPy twin's formulas."""
+    from realtime.params import ShadingParams
+
+    monkeypatch.setattr(leaf_shading, "hl2_maps", fake_hl2_maps)
+    params = ShadingParams(translucency_scale=1.4, translucency_tint_r=0.5, translucency_tint_b=2.0,
+                           roughness_scale=1.6, sky_scale=1.7, indirect_sun=0.05)
+    scene = scene_with(camera, sun)
+    image = render(scene, leaf_material=MATERIAL, params=params)
+    ref, u, v = reference(scene, MATERIAL, params=params)
+    base, _, _ = reference(scene, MATERIAL)
+    m = (image[..., 3] == 1.0) & (u > 0.06) & (u < 0.94) & (v > 0.06) & (v < 0.94)
+    assert m.sum() > 100 and np.abs(ref[m] - base[m]).max() > 0.05 * float(base[m].max())
     np.testing.assert_allclose(image[m][:, :3], ref[m], rtol=1e-3, atol=1e-4 * float(ref[m].max()))
 
 
