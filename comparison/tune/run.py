@@ -64,15 +64,20 @@ def make_study(spec: TuneSpec, storage_url: str, *, study_name: str | None = Non
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     name = study_name or f"canopy-tune-{spec.name}"
-    try:
-        storage = RDBStorage(storage_url, engine_kwargs={"connect_args": {"timeout": 60}}
-                             if storage_url.startswith("sqlite") else {})
-        probe = optuna.create_study(study_name=name, storage=storage, direction="minimize", load_if_exists=True)
-    except CanopyError:
-        raise
-    except Exception as exc:  # sqlalchemy / optuna errors: a bad URL, an unreadable file
-        raise CanopyError(f"--storage {storage_url}: cannot open the study ({type(exc).__name__}: "
-                          f"{str(exc).splitlines()[0]})") from None
+    for attempt in range(6):
+        try:
+            storage = RDBStorage(storage_url, engine_kwargs={"connect_args": {"timeout": 60}}
+                                 if storage_url.startswith("sqlite") else {})
+            probe = optuna.create_study(study_name=name, storage=storage, direction="minimize", load_if_exists=True)
+            break
+        except Exception as exc:  # sqlalchemy / optuna errors: a bad URL, an unreadable file
+            # two processes creating one new database race on its tables ("table ... already exists"):
+            # the loser retries and finds them
+            if "already exists" in str(exc) and attempt < 5:
+                time.sleep(0.3 * (attempt + 1))
+                continue
+            raise CanopyError(f"--storage {storage_url}: cannot open the study ({type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0]})") from None
     digest = probe.user_attrs.get("spec_digest")
     if digest is None:
         probe.set_user_attr("spec_digest", spec.digest())
