@@ -71,9 +71,11 @@ def make_study(spec: TuneSpec, storage_url: str, *, study_name: str | None = Non
             probe = optuna.create_study(study_name=name, storage=storage, direction="minimize", load_if_exists=True)
             break
         except Exception as exc:  # sqlalchemy / optuna errors: a bad URL, an unreadable file
-            # two processes creating one new database race on its tables ("table ... already exists"):
-            # the loser retries and finds them
-            if "already exists" in str(exc) and attempt < 5:
+            # two processes creating one new database race on its schema ("table ... already exists",
+            # "UNIQUE constraint failed: alembic_version..."): the loser retries and finds it made
+            from sqlalchemy.exc import IntegrityError, OperationalError
+
+            if isinstance(exc, (IntegrityError, OperationalError)) and attempt < 5:
                 time.sleep(0.3 * (attempt + 1))
                 continue
             raise CanopyError(f"--storage {storage_url}: cannot open the study ({type(exc).__name__}: "
