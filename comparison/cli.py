@@ -85,14 +85,19 @@ def validate(suite: str = typer.Option("quick", help="bundled suite name (quick,
              resolution: int = typer.Option(None, help="override the image size (square, pixels)"),
              only: str = typer.Option(None, help="run only the experiments (and sections: leaf, the leaf study) whose name starts with this"),
              quiet: bool = typer.Option(False, "--quiet", help="no progress output"),
-             seed: int = typer.Option(None, help="the references' random seed (default: each experiment's own)")) -> None:
+             seed: int = typer.Option(None, help="the references' random seed (default: each experiment's own)"),
+             params: Path = typer.Option(None, "--params", help="shading parameters TOML for the real-time side (e.g. canopy tune's tuned.toml)")) -> None:
     """Run a validation suite; write OUT/report.html, OUT/metrics.json and every image. Exits 1 on failure."""
     from comparison.suites import get_suite
     from comparison.validate import run_suite
 
+    if params is not None:
+        from realtime.params import load_params
+
+        load_params(params)  # a bad file fails here, before any rendering
     result = run_suite(get_suite(suite), out, variant=variant, spp=spp,
                        resolution=(resolution, resolution) if resolution else None, quiet=quiet, only=only,
-                       seed=seed)
+                       seed=seed, params_file=params)
     verdict = "passed" if result.passed else "FAILED"
     typer.echo(f"suite {result.suite} {verdict} in {result.timings_s['total']:.1f} s "
                f"({result.environment['mitsuba_variant']}, {result.environment['gl_renderer']})")
@@ -164,7 +169,8 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
           warmup: int = typer.Option(10, help="untimed frames first"),
           max_trees: int = typer.Option(100, help="largest grove of the trees experiment"),
           size: str = typer.Option(None, help="render every configuration at WxH instead (quick runs)"),
-          out: Path = typer.Option(Path("out/bench.json"), help="JSON report")) -> None:
+          out: Path = typer.Option(Path("out/bench.json"), help="JSON report"),
+          params: Path = typer.Option(None, "--params", help="shading parameters TOML (realtime.params)")) -> None:
     """GPU timer queries per pass, medians over many frames: the experiments of thesis section 6.4."""
     from rich.console import Console
     from rich.progress import Progress
@@ -172,6 +178,11 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
 
     from realtime.bench import EXPERIMENTS, bench_configs, run_bench, write_bench
 
+    shading_params = None
+    if params is not None:
+        from realtime.params import load_params
+
+        shading_params = load_params(params)
     experiments = tuple(experiment) if experiment else EXPERIMENTS
     configs = [c for c in bench_configs(experiments=experiments, tree_counts=tuple(n for n in (1, 4, 16, 100) if n <= max_trees))
                if c.trees <= max_trees]
@@ -185,7 +196,7 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
         configs = [_replace(c, width=w, height=h) for c in configs]
     with Progress(transient=True, console=Console(stderr=True)) as bar:
         task = bar.add_task("bench", total=len(configs))
-        report = run_bench(tree=tree, configs=configs, frames=frames, warmup=warmup,
+        report = run_bench(tree=tree, configs=configs, frames=frames, warmup=warmup, params=shading_params,
                            progress=lambda k, n, cfg: bar.update(task, completed=k, description=cfg.name))
     table = Table("experiment", "configuration", "CPU ms", "FPS", "GPU ms", *("shadow", "depth", "color", "post"),
                   title=f"canopy bench — {report['gl_renderer']}")
@@ -200,6 +211,53 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
                       f"{g.get('color', 0):.2f}", f"{post:.2f}")
     Console().print(table)
     typer.echo(f"wrote {write_bench(report, out)} ({report['gl_renderer']})")
+
+
+@app.command()
+def tune(spec: Path = typer.Argument(None, help="tuning spec .toml (see docs/tuning.md); or use --preset"),
+         out: Path = typer.Option(..., "--out", help="output folder: study.db, tuned.toml, metrics.json, report.html"),
+         preset: str = typer.Option(None, help="a bundled spec: ao, leaf or shadows"),
+         trials: int = typer.Option(None, help="completed trials the study should hold (default: the spec's)"),
+         timeout: float = typer.Option(None, help="stop starting new trials after this many seconds"),
+         storage: str = typer.Option(None, help="optuna storage URL (default: sqlite:///OUT/study.db)"),
+         study_name: str = typer.Option(None, "--study-name", help="study name (default: canopy-tune-SPECNAME)"),
+         sampler: str = typer.Option(None, help="tpe, cmaes or random (default: the spec's, else tpe)"),
+         worker: int = typer.Option(0, help="this process's index when several share one study (seeds differ)"),
+         size: int = typer.Option(None, help="presets only: image side in pixels (default 128)"),
+         spp: int = typer.Option(None, help="presets only: reference samples per pixel"),
+         variant: str = typer.Option(None, help="Mitsuba variant (default: detected)"),
+         quiet: bool = typer.Option(False, "--quiet", help="no progress output")) -> None:
+    """Fit the real-time shading parameters to path-traced references (optuna; resumable SQLite study)."""
+    from comparison.tune.run import run_tune
+    from comparison.tune.spec import SAMPLERS, load_spec
+
+    if (spec is None) == (preset is None):
+        raise CanopyError("canopy tune: give a SPEC.toml or --preset ao|leaf|shadows (one of them)")
+    if sampler is not None and sampler not in SAMPLERS:
+        raise CanopyError(f"--sampler {sampler!r}: use {', '.join(SAMPLERS)}")
+    if worker < 0:
+        raise CanopyError(f"--worker {worker}: must be >= 0")
+    if spec is not None:
+        if size is not None or spp is not None:
+            raise CanopyError("--size and --spp apply to --preset only; a spec file names its own sizes and spp")
+        the_spec = load_spec(spec)
+    else:
+        from comparison.tune.presets import preset as get_preset
+
+        if size is not None and not 16 <= size <= 4096:
+            raise CanopyError(f"--size {size}: use 16 to 4096 pixels")
+        if spp is not None and spp < 8:
+            raise CanopyError(f"--spp {spp}: use at least 8")
+        the_spec = get_preset(preset, size=size or 128, spp=spp)
+    result = run_tune(the_spec, out, trials=trials, timeout=timeout, storage=storage, study_name=study_name,
+                      sampler=sampler, worker=worker, variant=variant, quiet=quiet)
+    if result.get("interrupted"):
+        raise typer.Exit(code=130)
+    typer.echo(f"tune {the_spec.name}: train {result['train']['default']:.5g} -> {result['train']['tuned']:.5g}, "
+               f"held out {result['held_out']['default']:.5g} -> {result['held_out']['tuned']:.5g} "
+               f"({result['trials']['completed']} trials)")
+    typer.echo(f"tuned: {(Path(out) / 'tuned.toml').resolve()}")
+    typer.echo(f"report: {(Path(out) / 'report.html').resolve()}")
 
 
 def main() -> None:

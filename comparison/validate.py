@@ -36,6 +36,8 @@ class RenderHooks:
 
     translucency: bool = True
     flip_v: bool = False
+    #: the real-time side's :class:`realtime.params.ShadingParams` (None: the defaults)
+    params: object | None = None
 
 
 @dataclass
@@ -160,11 +162,15 @@ def write_comparison_images(folder: Path, *, reference: np.ndarray, test: np.nda
     return images
 
 
-def _check_params(exp: Experiment) -> None:
-    # the suite format carries the key already; applying it waits for realtime.params (issue 13)
-    if exp.params is not None:
-        raise CanopyError(f"experiment {exp.name}: params = {exp.params!r} needs real-time parameter files "
-                          f"(realtime.params), which this Canopy does not have yet; remove the key")
+def _experiment_params(exp: Experiment, hooks: RenderHooks):
+    """The :class:`realtime.params.ShadingParams` an experiment renders with: its suite entry's
+    ``params`` file where it names one, else the run's (``--params``; None: the defaults). A bad file
+    raises a one-line :class:`CanopyError` naming it."""
+    if exp.params is None:
+        return hooks.params
+    from realtime.params import load_params
+
+    return load_params(exp.params)
 
 
 def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progress=None,
@@ -186,12 +192,12 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
 
     t0 = time.perf_counter()
     overrides = dict(exp.render)
-    _check_params(exp)
+    params = _experiment_params(exp, hooks)
     # the hooks' deliberate errors apply on top of the suite's own options
     overrides["translucency"] = hooks.translucency and overrides.get("translucency", True)
     overrides["flip_v"] = hooks.flip_v != overrides.get("flip_v", False)
     test = render_scene(scene, camera=exp.camera, textures=textures,
-                        options=RenderOptions(supersample=exp.supersample, **overrides))
+                        options=RenderOptions(supersample=exp.supersample, params=params, **overrides))
     timings["realtime"] = time.perf_counter() - t0
 
     n_spp = spp or exp.spp
@@ -245,12 +251,16 @@ _REFERENCE_LEAF_MODELS = {
 
 def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, hooks: RenderHooks | None = None,
               spp: int | None = None, resolution: tuple[int, int] | None = None, console=None,
-              quiet: bool = False, only: str | None = None, seed: int | None = None) -> SuiteResult:
+              quiet: bool = False, only: str | None = None, seed: int | None = None,
+              params_file: str | Path | None = None) -> SuiteResult:
     """Run ``suite``, write ``out_dir/metrics.json``, ``out_dir/report.html`` and every image.
 
     ``only``: run just the experiments whose name starts with this prefix (e.g. ``"leaf"``), plus the
     leaf study when ``"leaf"`` starts with it; the animation, visibility and AO-probe sections run only
     without ``only``. ``seed``: the references' random seed instead of each experiment's own.
+    ``params_file``: a :mod:`realtime.params` TOML file (e.g. ``canopy tune``'s ``tuned.toml``) whose
+    values the experiments' real-time renders use (an experiment's own ``params`` wins); the report
+    names it.
     """
     if only:
         picked = tuple(e for e in suite.experiments if e.name.startswith(only))
@@ -258,8 +268,8 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
             raise CanopyError(f"suite '{suite.name}' has no experiment starting with '{only}'; it has "
                               f"{', '.join(e.name for e in suite.experiments)}")
         suite = replace(suite, experiments=picked)
-    for exp in suite.experiments:
-        _check_params(exp)
+    for exp in suite.experiments:  # bad parameter files fail before any rendering
+        _experiment_params(exp, RenderHooks())
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -267,12 +277,23 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
     from reference.variant import activate
 
     hooks = hooks or RenderHooks()
+    if params_file is not None:
+        from realtime.params import load_params
+
+        hooks = replace(hooks, params=load_params(params_file))
     out_dir = Path(out_dir)
     console = console or Console(stderr=True, quiet=quiet)
     t_start = time.perf_counter()
     with console.status("probing Mitsuba variants (cached after the first run)"):
         chosen = activate(variant)
     result = SuiteResult(suite=suite.name, environment=_environment(chosen))
+    if hooks.params is not None:
+        from realtime.params import ShadingParams, params_digest
+
+        result.environment["shading_params_file"] = str(Path(params_file).resolve()) if params_file else "(in-process)"
+        result.environment["shading_params"] = ", ".join(
+            f"{k} = {v:g}" for k, v in hooks.params.to_dict().items() if v != getattr(ShadingParams(), k)) or "defaults"
+        result.environment["shading_params_digest"] = params_digest(hooks.params)
     result.timings_s["setup"] = time.perf_counter() - t_start
     texture_cache: dict = {}
     reference_cache: dict = {}
