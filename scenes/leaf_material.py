@@ -51,9 +51,10 @@ Sources
   to Lambertian, with at most a mild forward peak (Walter-Shea & Norman 1991, "Leaf optical
   properties", in Myneni & Ross (eds.), *Photon-Vegetation Interactions*, section 2.2.3; Breece &
   Holmes 1971; Brakke, Smith & Harnden 1989). No measured HG g of leaf mesophyll was at hand; 0.9 is
-  the value of soft biological tissue (Prahl 1988, dissertation, section 5: HG g = 0.92 measured on
-  dermis; Jacques 2013, "Optical properties of biological tissues: a review", Phys. Med. Biol. 58,
-  R37: g = 0.8-0.95). The check that it gives a *leaf* is the measured one above: path traced
+  a typical value for soft biological tissue (Prahl 1988, PhD dissertation, conclusions of the
+  phase-function chapter: HG g = 0.92 measured on human dermis; Jacques 2013, "Optical properties of
+  biological tissues: a review", Phys. Med. Biol. 58, R37: tissues mostly between about 0.8 and
+  0.95). The check that it gives a *leaf* is the measured one above: path traced
   (:func:`reference.slab.slab_btdf`, tests/test_slab.py) the slab's transmitted radiance stays
   within +-25 % of its mean over view zenith 0-60 degrees for incidence at 0, 30 and 60 degrees, and
   the unscattered (see-through) part exp(-(sigma_a + sigma_s) d) is below 1 % of T in every channel
