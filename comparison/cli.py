@@ -171,12 +171,11 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
 
 
 def main() -> None:
-    """Console-script entry point: run the app, turning :class:`CanopyError` into one line and an exit code."""
-    try:
-        app()
-    except CanopyError as exc:
-        print(f"canopy: error: {exc}", file=sys.stderr)
-        sys.exit(exc.exit_code)
+    """Console-script entry point: run the app; bad input ends in one line and exit 2, SIGINT / SIGTERM in a
+    clean stop with exit 130 / 143 (:func:`scenes.signals.run_cli`)."""
+    from scenes.signals import run_cli
+
+    sys.exit(run_cli(app))
 
 
 if __name__ == "__main__":

@@ -146,13 +146,9 @@ def _standalone_app() -> typer.Typer:
 def main() -> None:
     import sys
 
-    from scenes.errors import CanopyError
+    from scenes.signals import run_cli
 
-    try:
-        _standalone_app()()
-    except CanopyError as exc:
-        print(f"canopy: error: {exc}", file=sys.stderr)
-        sys.exit(exc.exit_code)
+    sys.exit(run_cli(_standalone_app()))
 
 
 if __name__ == "__main__":

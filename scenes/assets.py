@@ -86,7 +86,7 @@ def _generated(name_or_path: str) -> TreeAsset:
         arrays |= {f"truth.{f.name}": getattr(tree.truth, f.name) for f in fields(TreeGroundTruth)}
         return arrays
 
-    arrays, _ = cached_arrays("trees", f"{params.name}-{key}", build)
+    arrays, _ = cached_arrays("trees", f"{params.name}-{key}", build, version=GENERATOR_VERSION)
     truth = TreeGroundTruth(**{f.name: arrays[f"truth.{f.name}"] for f in fields(TreeGroundTruth)})
     return TreeAsset(name=params.name, branches=_mesh_from("branches", arrays, f"{params.name}/branches"),
                      leaves=_mesh_from("leaves", arrays, f"{params.name}/leaves"), truth=truth,

@@ -315,7 +315,8 @@ def bark_textures_for(spec, base_dir: str | Path = ".", *, mean_albedo=None, cac
             from scenes.cache import cache_key, cached_arrays
 
             key = cache_key("bark-textures", BARK_GENERATOR_VERSION, spec.species, spec.seed, spec.resolution)
-            arrays, _ = cached_arrays("textures", f"bark-{spec.species}-{spec.resolution}-{key}", build)
+            arrays, _ = cached_arrays("textures", f"bark-{spec.species}-{spec.resolution}-{key}", build,
+                                      version=BARK_GENERATOR_VERSION)
         else:
             arrays = build()
         depth, tile = (float(x) for x in arrays["depth_tile_mm"])

@@ -35,7 +35,7 @@ from importlib import metadata
 from pathlib import Path
 
 from scenes.atomic import write_text
-from scenes.cache import cache_dir
+from scenes.cache import cache_dir, cache_entry_path, can_store
 from scenes.errors import CanopyError
 
 __all__ = ["VARIANT_ORDER", "ENV_VARIANT", "ProbeResult", "Detection", "find_libllvm", "configure_llvm",
@@ -159,13 +159,25 @@ def probe_variant(variant: str, *, timeout_s: float = PROBE_TIMEOUT_S) -> ProbeR
 def _load_cache(path: Path, fingerprint: str) -> Detection | None:
     try:
         data = json.loads(path.read_text())
-        if data.get("fingerprint") != fingerprint:
+        if not isinstance(data, dict) or data.get("fingerprint") != fingerprint:
             return None
         probes = [ProbeResult(**p) for p in data["probes"]]
+        ok = (all(isinstance(p.variant, str) and isinstance(p.ok, bool) and isinstance(p.message, str)
+                  and isinstance(p.seconds, (int, float)) for p in probes)
+              and {p.variant for p in probes} == set(VARIANT_ORDER)
+              and (data["libllvm"] is None or isinstance(data["libllvm"], str)))
+        if not ok:
+            return None
         return Detection(fingerprint=data["fingerprint"], libllvm=data["libllvm"], probes=probes,
                          created=float(data["created"]))
-    except (OSError, ValueError, KeyError, TypeError):
-        return None  # missing or corrupt: probe again
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None  # missing or corrupt (not the object this module writes): probe again
+
+
+def _store(path: Path, detection: Detection) -> None:
+    """Write the detection to the cache when it can be stored (a read-only cache just probes again)."""
+    if can_store(path):
+        write_text(path, json.dumps(asdict(detection), indent=2))
 
 
 def detect(*, refresh: bool = False, progress=None) -> Detection:
@@ -175,7 +187,7 @@ def detect(*, refresh: bool = False, progress=None) -> Detection:
     """
     lib = configure_llvm()
     fingerprint = _fingerprint(lib)
-    path = cache_dir() / "mitsuba-variants.json"
+    path = cache_entry_path(".", "mitsuba-variants.json")
     if not refresh:
         cached = _load_cache(path, fingerprint)
         if cached is not None:
@@ -200,7 +212,7 @@ def detect(*, refresh: bool = False, progress=None) -> Detection:
         if progress is not None:
             progress(variant)
         detection.probes.append(probe_variant(variant))
-    write_text(path, json.dumps(asdict(detection), indent=2))
+    _store(path, detection)
     return detection
 
 
@@ -230,15 +242,26 @@ def activate(variant: str | None = None) -> str:
     """
     global _active
     detection = detect()
-    chosen = choose_variant(variant, detection=detection)
+    import mitsuba as mi
+
+    while True:
+        chosen = choose_variant(variant, detection=detection)
+        try:
+            mi.set_variant(chosen)
+            break
+        except Exception as exc:  # the cache said it works, but it does not load here (ImportError, ...)
+            why = " ".join(str(exc).split())[:120] or type(exc).__name__
+            print(f"canopy: warning: Mitsuba variant {chosen} was cached as working but fails to load ({why}); "
+                  f"marked unusable in the cache", file=sys.stderr)
+            for p in detection.probes:
+                if p.variant == chosen:
+                    p.ok, p.message = False, f"fails to load: {why}"
+            _store(cache_entry_path(".", "mitsuba-variants.json"), detection)
     if chosen == "scalar_rgb" and not (variant or os.environ.get(ENV_VARIANT)):
         llvm = next((p for p in detection.probes if p.variant == "llvm_ad_rgb"), None)
         if llvm is not None and not llvm.ok:
             print(f"canopy: using Mitsuba scalar_rgb (slow): llvm_ad_rgb unavailable: {llvm.message}",
                   file=sys.stderr)
-    import mitsuba as mi
-
-    mi.set_variant(chosen)
     _active = chosen
     return chosen
 

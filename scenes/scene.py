@@ -336,6 +336,29 @@ class Scene:
                 raise CanopyError(f"scene '{self.name}': leaves[{i}] has size {leaf.width} x {leaf.length}; "
                                   f"both must be > 0")
             leaf.frame()
+        from scenes.limits import MAX_SEED, MAX_TEXTURE_RESOLUTION, check_memory
+
+        for what, vec in (("sun.irradiance", self.sun.irradiance), ("sky.radiance", self.sky.radiance)):
+            a = np.asarray(vec, np.float64)
+            if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a < 0):
+                raise CanopyError(f"scene '{self.name}': {what} = {tuple(vec)}; give three finite values >= 0 "
+                                  f"(W m^-2{' sr^-1' if what.startswith('sky') else ''})")
+        for i, tree in enumerate(self.trees):
+            if not isinstance(tree.tree, str) or not tree.tree:
+                raise CanopyError(f"scene '{self.name}': trees[{i}].tree = {tree.tree!r}; give a tree name or file")
+            if tree.subtree < -1:
+                raise CanopyError(f"scene '{self.name}': trees[{i}].subtree = {tree.subtree}; use -1 (all) or a "
+                                  f"branch id >= 0")
+        for what, spec in (("leaf_textures", self.leaf_textures), ("bark_textures", self.bark_textures)):
+            if not 0 <= spec.seed <= MAX_SEED:
+                raise CanopyError(f"scene '{self.name}': {what}.seed = {spec.seed}; use 0..{MAX_SEED}")
+            if spec.procedural and spec.resolution > MAX_TEXTURE_RESOLUTION:
+                raise CanopyError(f"scene '{self.name}': {what}.resolution = {spec.resolution}; use at most "
+                                  f"{MAX_TEXTURE_RESOLUTION} texels")
+            if spec.procedural:
+                # the generators keep about 30 float32 maps per texel (both sides, intermediate fields)
+                check_memory(120.0 * spec.resolution ** 2, what=f"scene '{self.name}': {what}.resolution = "
+                             f"{spec.resolution}", fix="use a smaller resolution")
         if self.leaf_textures.resolution < 4:
             raise CanopyError(f"scene '{self.name}': leaf_textures.resolution must be at least 4")
         from scenes.bark import BARK_SPECIES
@@ -407,7 +430,11 @@ def _build(cls, data: Any, where: str):
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         default = getattr(cls(), key)
-        if isinstance(default, tuple):
+        if isinstance(default, str) or (default is None and str(known[key].type).startswith("str")):
+            if not isinstance(value, str):
+                raise CanopyError(f"{where}.{key}: expected a string, got {value!r}")
+            kwargs[key] = value
+        elif isinstance(default, tuple):
             kwargs[key] = _vec3(value, f"{where}.{key}")
         elif isinstance(default, bool):
             if not isinstance(value, bool):
@@ -496,7 +523,7 @@ def load_scene(path: str | os.PathLike) -> Scene:
     """Read a scene TOML file; errors name the file, the key and the fix."""
     path = Path(path)
     if not path.is_file():
-        raise CanopyError(f"{path}: no such scene file; pass a scene name (see 'canopy scenes list') or a .toml path")
+        raise CanopyError(f"{path}: no such scene file; pass a scene name (see 'canopy scene list') or a .toml path")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:

@@ -913,7 +913,8 @@ def texture_set_for(spec, base_dir: str | Path = ".", *, cache: bool = True) -> 
             from scenes.cache import cache_key, cached_arrays
 
             key = cache_key("leaf-textures", GENERATOR_VERSION, spec.species, spec.seed, spec.resolution)
-            arrays, _ = cached_arrays("textures", f"{spec.species}-{spec.resolution}-{key}", build)
+            arrays, _ = cached_arrays("textures", f"{spec.species}-{spec.resolution}-{key}", build,
+                                      version=GENERATOR_VERSION, required=(*_MAPS, "size_mm"))
         size = tuple(float(x) for x in arrays["size_mm"])
         return LeafTextureSet(**{k: np.asarray(arrays[k]) for k in _MAPS},
                               name=f"{spec.species}-s{spec.seed}-r{spec.resolution}",

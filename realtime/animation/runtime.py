@@ -21,7 +21,7 @@ from realtime.animation.feedback import TEXTURE_UNITS, FeedbackAnimator, set_uni
 from realtime.animation.hierarchy import AnimationData, animation_data_key, compute_animation_data
 from realtime.animation.motion import MotionTextures, motion_textures
 from realtime.animation.transform import AnimationParams
-from scenes.cache import cache_dir
+from scenes.cache import cache_entry_path, can_store, warn_not_stored
 
 __all__ = ["TreeAnimation", "cached_animation_data", "ANIMATION_MODES"]
 
@@ -31,14 +31,17 @@ ANIMATION_MODES = ("feedback", "per-pass")
 def cached_animation_data(branches, leaves, *, seed: int = 0) -> AnimationData:
     """:func:`compute_animation_data` through the asset cache (thesis 6.2.6: generated once, stored)."""
     key = animation_data_key(branches, leaves, seed=seed)
-    path = cache_dir() / "animation" / f"{key[:24]}.npz"
+    path = cache_entry_path("animation", f"{key[:24]}.npz")
     if path.is_file():
         try:
             return AnimationData.load(path)
         except Exception:  # corrupt or partial: rebuild below
             pass
     data = compute_animation_data(branches, leaves, seed=seed)
-    data.save(path)
+    if can_store(path):
+        data.save(path)
+    else:
+        warn_not_stored(path)
     return data
 
 
