@@ -85,10 +85,13 @@ def validate(suite: str = typer.Option("quick", help="suite name"),
              quiet: bool = typer.Option(False, "--quiet", help="no progress output")) -> None:
     """Run a validation suite; write OUT/report.html, OUT/metrics.json and every image. Exits 1 on failure."""
     from comparison.suites import get_suite
-    from comparison.validate import run_suite
+    from comparison.validate import check_validate_options, run_suite
 
-    result = run_suite(get_suite(suite), out, variant=variant, spp=spp,
-                       resolution=(resolution, resolution) if resolution else None, quiet=quiet, only=only)
+    picked = get_suite(suite)
+    out, spp, resolution = check_validate_options(picked, out=out, spp=spp, resolution=resolution, only=only)
+    result = run_suite(picked, out, variant=variant, spp=spp,
+                       resolution=(resolution, resolution) if resolution is not None else None, quiet=quiet,
+                       only=only)
     verdict = "passed" if result.passed else "FAILED"
     typer.echo(f"suite {suite} {verdict} in {result.timings_s['total']:.1f} s "
                f"({result.environment['mitsuba_variant']}, {result.environment['gl_renderer']})")
@@ -109,13 +112,25 @@ def compare(reference: Path = typer.Argument(..., help="reference image (.exr or
     """Compare two images and print the metrics."""
     from comparison.metrics import compare_images
     from scenes.imageio import read_exr, read_image
+    from scenes.limits import check_int
 
+    if dof is not None and variance is None:
+        raise CanopyError("compare: --dof is the degrees of freedom of --variance; pass --variance "
+                          "REF_variance.exr too, or leave --dof out")
+    if dof is not None:
+        check_int(dof, name="--dof", minimum=1, why="passes - 1 of a reference with 2 passes or more")
     ref, tst = read_image(reference), read_image(test)
     if ref.shape[:2] != tst.shape[:2]:
         raise CanopyError(f"{test}: size {tst.shape[1]}x{tst.shape[0]} differs from {reference} "
                           f"({ref.shape[1]}x{ref.shape[0]}); render both at one size")
     var = read_exr(variance, channels=("var.R", "var.G", "var.B")) if variance else None
-    metrics = compare_images(ref, tst, reference_variance=var, variance_dof=dof)["metrics"]
+    if var is not None and var.shape[:2] != ref.shape[:2]:
+        raise CanopyError(f"{variance}: size {var.shape[1]}x{var.shape[0]} differs from {reference} "
+                          f"({ref.shape[1]}x{ref.shape[0]}); pass the variance file of that reference")
+    try:
+        metrics = compare_images(ref, tst, reference_variance=var, variance_dof=dof)["metrics"]
+    except CanopyError as exc:
+        raise CanopyError(f"compare {reference} {test}: {exc}") from None
     if as_json:
         typer.echo(json.dumps({k: (v if v == v and abs(v) != float("inf") else str(v)) for k, v in metrics.items()},
                               indent=2))
@@ -139,7 +154,18 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
     from rich.table import Table
 
     from realtime.bench import EXPERIMENTS, bench_configs, run_bench, write_bench
+    from realtime.forward import MAX_FRAMEBUFFER
+    from scenes.limits import MAX_FRAMES, check_image_size, check_int, check_output_file
+    from scenes.trees import tree_params
 
+    out = check_output_file(out, name="--out", suffixes=(".json",))
+    frames = check_int(frames, name="--frames", minimum=1, maximum=MAX_FRAMES, why="timed frames per configuration")
+    warmup = check_int(warmup, name="--warmup", minimum=0, maximum=MAX_FRAMES)
+    max_trees = check_int(max_trees, name="--max-trees", minimum=1, maximum=10_000)
+    unknown = sorted(set(experiment or ()) - set(EXPERIMENTS))
+    if unknown:
+        raise CanopyError(f"bench: unknown experiment(s) {', '.join(unknown)}; choose from {', '.join(EXPERIMENTS)}")
+    tree_params(tree)  # a known tree (or a tree .toml) before any configuration runs
     experiments = tuple(experiment) if experiment else EXPERIMENTS
     configs = [c for c in bench_configs(experiments=experiments, tree_counts=tuple(n for n in (1, 4, 16, 100) if n <= max_trees))
                if c.trees <= max_trees]
@@ -148,6 +174,7 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
             w, h = (int(x) for x in size.lower().split("x"))
         except ValueError:
             raise CanopyError(f"--size {size!r}: write WIDTHxHEIGHT, e.g. 320x240") from None
+        w, h = check_image_size(w, h, name="--size", max_side=MAX_FRAMEBUFFER, fix="give a smaller --size")
         from dataclasses import replace as _replace
 
         configs = [_replace(c, width=w, height=h) for c in configs]

@@ -205,6 +205,61 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
     )
 
 
+#: files that mark a folder as the output of an earlier run (which a new run may replace)
+_OUTPUT_MARKERS = ("metrics.json", "report.html")
+
+
+def check_validate_options(suite: Suite, *, out: str | Path, spp: int | None = None,
+                           resolution: int | None = None, only: str | None = None) -> tuple[Path, int | None, int | None]:
+    """The options of ``canopy validate`` checked before any work: ``spp`` >= 2 (two passes at least),
+    ``resolution`` >= 1 and small enough for the framebuffer and memory, ``out`` a folder that can be
+    written (or replaced: an empty folder or an earlier run's output). Returns them."""
+    from realtime.forward import MAX_FRAMEBUFFER
+    from reference.render import MAX_SPP
+    from scenes.limits import check_image_size, check_int, check_output_dir
+
+    if spp is not None:
+        spp = check_int(spp, name="--spp", minimum=2, maximum=MAX_SPP,
+                        why="the reference needs two passes of one sample at least")
+    if resolution is not None:
+        resolution = check_int(resolution, name="--resolution", minimum=1, unit="pixels")
+        exps = suite.experiments or (None,)
+        s = max((e.supersample for e in exps if e is not None), default=1)
+        passes = max((e.passes for e in exps if e is not None), default=16)
+        check_image_size(resolution * s, resolution * s, name="--resolution (supersampled) framebuffer",
+                         max_side=MAX_FRAMEBUFFER, bytes_per_pixel=16, fix="lower --resolution")
+        check_image_size(resolution, resolution, name="--resolution image", bytes_per_pixel=32 * passes + 256,
+                         fix="lower --resolution")
+    if only is not None and not only:
+        raise CanopyError("--only '': give an experiment name prefix, or leave --only out")
+    out = check_output_dir(out, name="--out")
+    _check_replaceable(out)
+    return out, spp, resolution
+
+
+def _check_replaceable(out: Path) -> None:
+    """``out`` may be replaced by a new run: missing, empty, or an earlier run's output; its parent is
+    writable (the new run is written beside it, then swapped in)."""
+    import os
+
+    from scenes.limits import check_output_dir
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise CanopyError(f"--out {out}: is a file, not a folder; choose a folder (it is created if missing)")
+    if out.is_dir():
+        entries = [e.name for e in os.scandir(out)]
+        if entries and not any(m in entries for m in _OUTPUT_MARKERS):
+            raise CanopyError(f"--out {out}: holds other files, not an earlier validation output; a run replaces "
+                              f"its whole folder, so choose a new or empty folder")
+        parent = Path(os.path.abspath(out)).parent
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise CanopyError(f"--out {out}: cannot write in {parent} (read-only file system or no permission), "
+                              f"where the new run is prepared; choose another folder")
+    else:
+        check_output_dir(out, name="--out")
+
+
 def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, hooks: RenderHooks | None = None,
               spp: int | None = None, resolution: tuple[int, int] | None = None, console=None,
               quiet: bool = False, only: str | None = None) -> SuiteResult:
@@ -213,7 +268,28 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
     ``only``: run just the experiments whose name starts with this prefix (e.g. ``"leaf"``), plus the
     leaf study when ``"leaf"`` starts with it; the animation, visibility and AO-probe sections run only
     without ``only``.
+
+    The run writes into a temporary folder beside ``out_dir`` that replaces ``out_dir`` at the end
+    (:func:`scenes.atomic.atomic_dir`): a report never mixes two runs, and an interrupted or failed run
+    leaves ``out_dir`` as it was. ``out_dir`` must be missing, empty or an earlier run's output.
     """
+    from scenes.atomic import atomic_dir
+
+    if only:
+        picked = tuple(e for e in suite.experiments if e.name.startswith(only))
+        if not picked and not ("leaf".startswith(only) and suite.leaf_study):
+            raise CanopyError(f"suite '{suite.name}' has no experiment starting with '{only}'; it has "
+                              f"{', '.join(e.name for e in suite.experiments)}")
+    _check_replaceable(Path(out_dir))
+    with atomic_dir(out_dir) as staging:
+        return _run_suite_into(suite, staging, variant=variant, hooks=hooks, spp=spp, resolution=resolution,
+                               console=console, quiet=quiet, only=only)
+
+
+def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, hooks: RenderHooks | None = None,
+                    spp: int | None = None, resolution: tuple[int, int] | None = None, console=None,
+                    quiet: bool = False, only: str | None = None) -> SuiteResult:
+    """:func:`run_suite`'s work, written into ``out_dir`` (the temporary folder)."""
     if only:
         picked = tuple(e for e in suite.experiments if e.name.startswith(only))
         if not picked and not ("leaf".startswith(only) and suite.leaf_study):

@@ -46,7 +46,7 @@ from scenes.errors import CanopyError
 from scenes.scene import Camera
 
 __all__ = ["CameraKey", "CameraPath", "CameraRecorder", "INTERPOLATIONS", "PATH_FORMAT", "PATH_VERSION",
-           "frame_count", "render_sequence", "slerp"]
+           "check_pattern", "frame_count", "render_sequence", "slerp"]
 
 PATH_FORMAT = "canopy-camera-path"
 PATH_VERSION = 1
@@ -147,6 +147,8 @@ class CameraPath:
                 v = getattr(k, name)
                 if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
                     raise CanopyError(f"{where}: keys[{i}].{name} = {v!r}: needs a finite number")
+            if abs(k.time) > MAX_KEY_TIME_S:
+                raise CanopyError(f"{where}: keys[{i}].time = {k.time:g} s: use |time| <= {MAX_KEY_TIME_S:g} s")
             if not 0.0 < k.fov_y_deg < 180.0:
                 raise CanopyError(f"{where}: keys[{i}].fov_y_deg = {k.fov_y_deg}: must lie in (0, 180) degrees")
             try:
@@ -327,11 +329,44 @@ def _key_from_dict(d, where: str) -> CameraKey:
                      up=vec("up", [0.0, 1.0, 0.0]), fov_y_deg=number("fov_y_deg"))
 
 
+#: largest |time| of a key frame, seconds (a day: a path is a flight, not a calendar)
+MAX_KEY_TIME_S = 86400.0
+
+
 def frame_count(duration: float, fps: float) -> int:
-    """Frames of a playback of ``duration`` seconds at ``fps``, both ends included."""
+    """Frames of a playback of ``duration`` seconds at ``fps``, both ends included (at most
+    :data:`scenes.limits.MAX_FRAMES`)."""
+    from scenes.limits import MAX_FRAMES
+
     if not (fps > 0 and math.isfinite(fps)):
         raise CanopyError(f"fps = {fps}: must be a positive number")
-    return int(math.floor(max(duration, 0.0) * fps + 1e-9)) + 1
+    frames = max(duration, 0.0) * fps
+    if not math.isfinite(frames) or frames + 1 > MAX_FRAMES:
+        raise CanopyError(f"a {duration:g} s path at {fps:g} fps is {frames:.3g} frames; the limit is {MAX_FRAMES}: "
+                          f"lower the fps or shorten the path")
+    return int(math.floor(frames + 1e-9)) + 1
+
+
+def check_pattern(pattern: str) -> str:
+    """A frame file-name pattern: one ``{}`` field for the frame number, a plain ``.png`` file name (no
+    folder part, so every frame stays inside the output folder), distinct names per frame."""
+    if not isinstance(pattern, str) or "{" not in pattern:
+        raise CanopyError(f"frame name pattern {pattern!r} needs a '{{}}' field for the frame number")
+    try:
+        names = [pattern.format(k) for k in (0, 1, 12345)]
+    except (IndexError, KeyError, ValueError, TypeError) as exc:
+        raise CanopyError(f"frame name pattern {pattern!r}: {exc}; use one field such as '{{:05d}}'") from None
+    if len(set(names)) != len(names):
+        raise CanopyError(f"frame name pattern {pattern!r} gives every frame the same name; use a '{{}}' field")
+    for name in names:
+        if "/" in name or "\\" in name or os.sep in name or name in (".", "..") or name.startswith(".."):
+            raise CanopyError(f"frame name pattern {pattern!r}: gives {name!r}, not a plain file name; frames are "
+                              f"written inside --out, so leave folders out of the pattern")
+        if not name.lower().endswith(".png"):
+            raise CanopyError(f"frame name pattern {pattern!r}: frames are PNG; end the pattern with .png")
+        if len(os.fsencode(name)) > 200:
+            raise CanopyError(f"frame name pattern {pattern!r}: names of {len(os.fsencode(name))} bytes are too long")
+    return pattern
 
 
 class CameraRecorder:
@@ -426,9 +461,8 @@ def render_sequence(scene, path, out_dir: str | os.PathLike, fps: float = 30.0, 
     if not isinstance(path, CameraPath):
         path = CameraPath.load(path)
     path.validate()
+    check_pattern(pattern)
     times = path.frame_times(fps)
-    if "{" not in pattern:
-        raise CanopyError(f"frame name pattern {pattern!r} needs a '{{}}' field for the frame number")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     pipeline = Pipeline(scene, width=int(width), height=int(height), settings=settings or PipelineSettings(),

@@ -63,11 +63,14 @@ def record(scene: str = typer.Argument(..., help="scene name or path to a scene 
     from scenes.catalogue import get_scene
     from scenes.errors import CanopyError
 
+    from realtime.viewer.app import check_viewer_options
+
     if Path(out).suffix.lower() not in (".toml", ".json"):
         raise CanopyError(f"{out}: camera paths are .toml or .json")
     opts = ViewerOptions(scene=scene, camera=camera, width=width, height=height, backend=backend,
                          record_to=out, record_interval=interval, ao=ao,
                          path=out if Path(out).is_file() else None)
+    check_viewer_options(opts)
     sc = get_scene(scene)
     wnd = create_window(opts)
     viewer = Viewer(wnd, sc, opts)
@@ -103,12 +106,22 @@ def play(scene: str = typer.Argument(..., help="scene name or path to a scene .t
          pattern: str = typer.Option("frame_{:05d}.png", help="file name pattern ({} = frame number)"),
          quiet: bool = typer.Option(False, "--quiet", help="no progress output")) -> None:
     """Render PATH through SCENE's demo pipeline to OUT/frame_00000.png ... (headless, tone mapped)."""
-    from realtime.camera_path import CameraPath, render_sequence
-    from realtime.forward import RenderOptions
+    from realtime.camera_path import CameraPath, check_pattern, frame_count, render_sequence
+    from realtime.forward import MAX_FRAMEBUFFER, RenderOptions
     from realtime.shadow import ShadowSettings
+    from scenes.catalogue import get_scene
+    from scenes.limits import check_float, check_image_size, check_output_dir
 
+    out = check_output_dir(out, name="--out")
+    check_pattern(pattern)
+    fps = check_float(fps, name="--fps", minimum=0.0, exclusive_minimum=True, maximum=1000.0,
+                      unit="frames per second")
+    check_image_size(width, height, name="frame", max_side=MAX_FRAMEBUFFER, fix="lower --width and --height")
+    shadows = ShadowSettings(size=shadow_size, filter=shadow_filter).validate()
     cam_path = CameraPath.load(path)
-    opts = RenderOptions(supersample=1, shadows=ShadowSettings(size=shadow_size, filter=shadow_filter).validate())
+    frame_count(cam_path.duration, fps)  # a bounded number of frames
+    sc = get_scene(scene)
+    opts = RenderOptions(supersample=1, shadows=shadows)
     if hasattr(opts, "ao"):
         opts.ao = ao
 
@@ -116,7 +129,7 @@ def play(scene: str = typer.Argument(..., help="scene name or path to a scene .t
         if not quiet and (k == n or k % max(int(fps), 1) == 0):
             typer.echo(f"  frame {k}/{n}", err=True)
 
-    files = render_sequence(scene, cam_path, out, fps=fps, width=width, height=height, render_options=opts,
+    files = render_sequence(sc, cam_path, out, fps=fps, width=width, height=height, render_options=opts,
                             pattern=pattern, progress=progress)
     typer.echo(f"wrote {len(files)} frames ({cam_path.duration:.2f} s at {fps:g} fps) to {Path(out).resolve()}")
 

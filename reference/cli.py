@@ -29,18 +29,34 @@ def render(scene: str = typer.Argument(..., help="scene name or path to a scene 
     from scenes.errors import CanopyError
     from scenes.imageio import write_exr
 
+    from reference.render import MAX_PASSES, MAX_SPP, max_seed
+    from scenes.limits import MAX_IMAGE_SIDE, check_image_size, check_int, check_output_file
+
     if out.suffix.lower() != ".exr":
         raise CanopyError(f"{out}: the reference is linear HDR; write it as .exr")
-    chosen = activate(variant)
+    out = check_output_file(out, name="--out", suffixes=(".exr",))
+    var_path = check_output_file(out.with_name(out.stem + "_variance.exr"), name="--out (its variance file)")
+    passes = check_int(passes, name="--passes", minimum=2, maximum=MAX_PASSES,
+                       why="the variance estimate needs two passes or more")
+    spp = check_int(spp, name="--spp", minimum=passes, maximum=MAX_SPP, why="at least one sample per pass")
+    seed = check_int(seed, name="--seed", minimum=0, maximum=max_seed(passes),
+                     why="pass k renders with Mitsuba seed seed * 1000003 + k, a 32-bit integer")
+    for opt, value in (("--width", width), ("--height", height)):
+        if value is not None:
+            check_int(value, name=opt, minimum=1, maximum=MAX_IMAGE_SIDE, unit="pixels")
     sc = get_scene(scene)
     cam_name = camera or sc.default_camera
     cam = sc.camera(cam_name)
-    sc.cameras[cam_name] = replace(cam, width=width or cam.width, height=height or cam.height).validate()
+    cam = replace(cam, width=cam.width if width is None else width, height=cam.height if height is None else height)
+    # every pass's image (float64 RGBA) is kept until the mean and the variance are taken
+    check_image_size(cam.width, cam.height, name="reference image", bytes_per_pixel=32 * passes + 64,
+                     fix="lower --width, --height or --passes")
+    sc.cameras[cam_name] = cam.validate()
+    chosen = activate(variant)
     with Progress(transient=True) as bar:
         task = bar.add_task(f"{chosen}: {spp} spp", total=passes)
         ref = render_reference(sc, camera=cam_name, spp=spp, passes=passes, seed=seed,
                                progress=lambda done, total: bar.update(task, completed=done))
     write_exr(out, ref.mean)
-    var_path = out.with_name(out.stem + "_variance.exr")
     write_exr(var_path, ref.variance, channels=("var.R", "var.G", "var.B"))
     typer.echo(f"wrote {out} and {var_path} ({ref.variant}, {ref.spp} spp, {ref.seconds:.1f} s)")

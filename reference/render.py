@@ -39,6 +39,18 @@ class ReferenceImage:
         return self.passes - 1
 
 
+#: most passes of one reference render, and most samples per pixel
+MAX_PASSES = 4096
+MAX_SPP = 1 << 24
+#: pass k of a render with ``seed`` uses Mitsuba seed ``seed * SEED_STRIDE + k`` (a 32-bit unsigned integer)
+SEED_STRIDE = 1_000_003
+
+
+def max_seed(passes: int) -> int:
+    """The largest ``seed`` whose every pass seed fits Mitsuba's 32-bit seed."""
+    return (2**32 - 1 - max(int(passes), 0)) // SEED_STRIDE
+
+
 def render_reference(scene: Scene, *, camera: str | None = None, spp: int = 256, passes: int = 16,
                      seed: int = 0, textures: LeafTextureSet | None = None, translucency: bool = True,
                      max_depth: int = 8, sky: bool = True, leaf_model: str = "lambert", bark_textures=None,
@@ -59,6 +71,9 @@ def render_reference(scene: Scene, *, camera: str | None = None, spp: int = 256,
         raise CanopyError("no Mitsuba variant is active; call reference.variant.activate() first")
     if passes < 2 or spp < passes:
         raise CanopyError(f"spp = {spp}, passes = {passes}: need passes >= 2 and spp >= passes")
+    if not 0 <= seed <= max_seed(passes):
+        raise CanopyError(f"seed = {seed}: use 0..{max_seed(passes)} (pass seeds are 32-bit: seed * "
+                          f"{SEED_STRIDE} + pass)")
     import mitsuba as mi
 
     t0 = time.perf_counter()
@@ -73,7 +88,7 @@ def render_reference(scene: Scene, *, camera: str | None = None, spp: int = 256,
     if sky and scene.sky.model != "hosek-wilkie":
         background = scene.sky_radiance(scene.camera(camera).pixel_directions())
     for k, n in enumerate(per_pass):
-        img = np.asarray(mi.render(mscene, spp=n, seed=seed * 1_000_003 + k), dtype=np.float64)
+        img = np.asarray(mi.render(mscene, spp=n, seed=seed * SEED_STRIDE + k), dtype=np.float64)
         img[..., :3] += (1.0 - img[..., 3:4]) * background  # the directly seen sky, exactly
         images.append(img)
         if progress is not None:

@@ -86,9 +86,19 @@ def export(name: str = _NAME,
     from scenes.scene import save_scene
     from scenes.textures import save_leaf_textures, texture_set_for
 
+    from scenes.limits import check_output_dir, check_output_file
+
     if obj is None and toml is None and textures is None and bark is None:
         raise CanopyError("scene export: nothing to do; pass --obj PATH, --toml PATH, --textures DIR and/or "
                           "--bark-textures DIR")
+    if obj is not None:
+        obj = check_output_file(obj, name="--obj", suffixes=(".obj",))
+    if toml is not None:
+        toml = check_output_file(toml, name="--toml", suffixes=(".toml",))
+    if textures is not None:
+        textures = check_output_dir(textures, name="--textures")
+    if bark is not None:
+        bark = check_output_dir(bark, name="--bark-textures")
     scene = get_scene(name)
     if obj is not None:
         from scenes.obj import write_obj

@@ -80,13 +80,13 @@ def check_int(value, *, name: str, minimum: int | None = None, maximum: int | No
             value = int(value)
         else:
             raise CanopyError(f"{name} = {_show(value)}: expected a whole number{f' ({unit})' if unit else ''}")
-    unit_s = f" {unit}" if unit else ""
+    unit_s = f" ({unit})" if unit else ""
     if minimum is not None and maximum is not None and not minimum <= value <= maximum:
-        raise CanopyError(f"{name} = {value}: must lie in {minimum}..{maximum}{unit_s}{f' ({why})' if why else ''}")
+        raise CanopyError(f"{name} = {value}: must lie in {minimum}..{maximum}{unit_s}{f'; {why}' if why else ''}")
     if minimum is not None and value < minimum:
-        raise CanopyError(f"{name} = {value}: must be at least {minimum}{unit_s}{f' ({why})' if why else ''}")
+        raise CanopyError(f"{name} = {value}: must be at least {minimum}{unit_s}{f'; {why}' if why else ''}")
     if maximum is not None and value > maximum:
-        raise CanopyError(f"{name} = {value}: must be at most {maximum}{unit_s}{f' ({why})' if why else ''}")
+        raise CanopyError(f"{name} = {value}: must be at most {maximum}{unit_s}{f'; {why}' if why else ''}")
     return value
 
 
@@ -96,7 +96,7 @@ def check_float(value, *, name: str, minimum: float | None = None, maximum: floa
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise CanopyError(f"{name} = {_show(value)}: expected a finite number{f' ({unit})' if unit else ''}")
     value = float(value)
-    unit_s = f" {unit}" if unit else ""
+    unit_s = f" ({unit})" if unit else ""
     if minimum is not None and (value <= minimum if exclusive_minimum else value < minimum):
         raise CanopyError(f"{name} = {value:g}: must be {'greater than' if exclusive_minimum else 'at least'} "
                           f"{minimum:g}{unit_s}")
@@ -139,6 +139,19 @@ def _limits(existing: Path) -> tuple[int, int]:
         return _NAME_MAX, _PATH_MAX
 
 
+def _check_names(path: Path, name: str) -> None:
+    """Every component of ``path`` and the whole path fit the file system's limits (checked before any
+    ``stat``, which itself fails on a name that is too long)."""
+    absolute = os.path.abspath(path)
+    for part in Path(absolute).parts:
+        if len(os.fsencode(part)) > _NAME_MAX:
+            raise CanopyError(f"{name} {str(path)[:60]}...: a name in it is {len(os.fsencode(part))} bytes long; the "
+                              f"file system allows {_NAME_MAX}; choose a shorter name")
+    if len(os.fsencode(absolute)) >= _PATH_MAX:
+        raise CanopyError(f"{name} {str(path)[:60]}...: the path is {len(os.fsencode(absolute))} bytes long; the "
+                          f"file system allows {_PATH_MAX - 1}; choose a shorter path")
+
+
 def _check_parent(path: Path, name: str) -> Path:
     """The nearest existing ancestor of ``path``: a folder we may write in; names fit the file system."""
     absolute = Path(os.path.abspath(path))
@@ -171,6 +184,7 @@ def check_output_file(path, *, name: str = "--out", suffixes: tuple[str, ...] | 
     p = Path(path)
     if str(path) == "" or p.name in ("", ".", ".."):
         raise CanopyError(f"{name} {str(path)!r}: names a folder; give a file name")
+    _check_names(p, name)
     if p.is_dir():
         raise CanopyError(f"{name} {p}: is a folder; give a file name inside it, e.g. {p / ('out' + (suffixes or ('.exr',))[0])}")
     if suffixes is not None and p.suffix.lower() not in suffixes:
@@ -184,6 +198,7 @@ def check_output_dir(path, *, name: str = "--out") -> Path:
     p = Path(path)
     if str(path) == "":
         raise CanopyError(f"{name} '': give a folder")
+    _check_names(p, name)
     if p.exists() and not p.is_dir():
         raise CanopyError(f"{name} {p}: is a file, not a folder; choose a folder (it is created if missing)")
     if p.is_dir():

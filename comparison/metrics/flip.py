@@ -93,8 +93,9 @@ def flip_exposure_range(reference: np.ndarray, *, mask: np.ndarray | None = None
     y = (0.2126 * r[..., 0] + 0.7152 * r[..., 1] + 0.0722 * r[..., 2]).astype(np.float32)
     y_max = float(y.max())
     if y_max < _FLT_EPSILON:
-        raise CanopyError(f"reference is black (max luminance {y_max:.3g} < {_FLT_EPSILON:.3g}); HDR-FLIP's "
-                          f"exposure range is undefined, pass exposure_range=(start, stop) or skip HDR-FLIP")
+        raise CanopyError(f"the reference image is black (max luminance {y_max:.3g} < {_FLT_EPSILON:.3g}), so "
+                          f"HDR-FLIP has no exposure range; render the reference with light reaching the camera "
+                          f"(check its sun, sky and camera) and compare again")
     values = y.ravel()
     if mask is not None:
         m = np.asarray(mask, dtype=bool)

@@ -624,16 +624,35 @@ def create_window(options: ViewerOptions):
     return wnd
 
 
+def check_viewer_options(options: ViewerOptions) -> ViewerOptions:
+    """The viewer's options checked before a window opens (so a bad size is not blamed on the display)."""
+    from realtime.shadow import ShadowSettings
+    from scenes.limits import MAX_FRAMES, MAX_IMAGE_SIDE, check_int, check_output_file
+
+    check_int(options.width, name="--width", minimum=1, maximum=MAX_IMAGE_SIDE, unit="pixels")
+    check_int(options.height, name="--height", minimum=1, maximum=MAX_IMAGE_SIDE, unit="pixels")
+    if options.frames < 0:
+        raise CanopyError(f"--frames {options.frames}: must be >= 0 (0 runs until the window closes)")
+    check_int(options.frames, name="--frames", minimum=0, maximum=MAX_FRAMES)
+    if options.screenshot is not None and Path(options.screenshot).suffix.lower() != ".png":
+        raise CanopyError(f"{options.screenshot}: screenshots are PNG; name the file *.png")
+    if options.screenshot is not None:
+        check_output_file(options.screenshot, name="--screenshot", suffixes=(".png",))
+    if options.record_to is not None:
+        check_output_file(options.record_to, name="--record-to", suffixes=(".toml", ".json"))
+    if not 0.1 <= options.render_scale <= 2.0:
+        raise CanopyError(f"render scale {options.render_scale}: choose 0.1 to 2")
+    if not (options.record_interval > 0 and options.record_interval < 3600):
+        raise CanopyError(f"--interval {options.record_interval}: choose a number of seconds in (0, 3600)")
+    ShadowSettings(size=options.shadow_size).validate()
+    return options
+
+
 def run_viewer(options: ViewerOptions) -> dict:
     """Open the window and run until it closes (or for ``options.frames`` frames); returns statistics."""
     from scenes.catalogue import get_scene
 
-    if options.frames < 0:
-        raise CanopyError(f"--frames {options.frames}: must be >= 0 (0 runs until the window closes)")
-    if options.screenshot is not None and Path(options.screenshot).suffix.lower() != ".png":
-        raise CanopyError(f"{options.screenshot}: screenshots are PNG; name the file *.png")
-    if not 0.1 <= options.render_scale <= 2.0:
-        raise CanopyError(f"render scale {options.render_scale}: choose 0.1 to 2")
+    check_viewer_options(options)
     scene = get_scene(options.scene)
     if options.camera is not None:
         scene.camera(options.camera)   # a clear error for an unknown camera name
