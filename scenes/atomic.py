@@ -17,6 +17,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from scenes.signals import check_interrupted
+
 
 def _umask() -> int:
     """The process umask (read once at import: os.umask can only be read by setting it)."""
@@ -115,6 +117,7 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
         finally:
             os.close(fd)
         yield tmp_path
+        check_interrupted()  # a signal whose exception was swallowed: commit nothing
         os.replace(tmp_path, path)
     finally:
         if tmp_path is not None and tmp_path.exists():
@@ -133,6 +136,7 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         tmp_path = Path(tempfile.mkdtemp(prefix=temp_prefix(path), dir=path.parent))
         os.chmod(tmp_path, 0o777 & ~_UMASK)
         yield tmp_path
+        check_interrupted()
         old = None
         if path.exists():
             old = Path(tempfile.mkdtemp(prefix=temp_prefix(path), dir=path.parent))

@@ -249,7 +249,10 @@ def activate(variant: str | None = None) -> str:
         try:
             mi.set_variant(chosen)
             break
-        except Exception as exc:  # the cache said it works, but it does not load here (ImportError, ...)
+        except (ImportError, RuntimeError, OSError) as exc:  # cached as working, but does not load here
+            from scenes.signals import check_interrupted
+
+            check_interrupted()  # a signal inside the import is not the variant's fault
             why = " ".join(str(exc).split())[:120] or type(exc).__name__
             print(f"canopy: warning: Mitsuba variant {chosen} was cached as working but fails to load ({why}); "
                   f"marked unusable in the cache", file=sys.stderr)

@@ -20,7 +20,23 @@ import sys
 
 from scenes.errors import CanopyError
 
-__all__ = ["Interrupted", "run_cli", "handle_signals"]
+__all__ = ["Interrupted", "run_cli", "handle_signals", "check_interrupted", "received_signal"]
+
+#: the signal received while :class:`handle_signals` is active (None: none)
+_received: int | None = None
+
+
+def received_signal() -> int | None:
+    """The SIGINT / SIGTERM received so far, or None."""
+    return _received
+
+
+def check_interrupted() -> None:
+    """Raise :class:`Interrupted` again if a signal arrived: its first exception may have been swallowed
+    (a signal inside C code that calls back into Python surfaces as a SystemError, or an ``except
+    Exception`` caught it). :mod:`scenes.atomic` calls this before committing any output."""
+    if _received is not None:
+        raise Interrupted(_received)
 
 
 class Interrupted(BaseException):
@@ -45,12 +61,15 @@ class handle_signals:
         self.received: int | None = None
 
     def _handler(self, signum, frame) -> None:
+        global _received
         if self.received is not None:
             return  # already stopping: let the clean-up finish
-        self.received = signum
+        self.received = _received = signum
         raise Interrupted(signum)
 
     def __enter__(self) -> "handle_signals":
+        global _received
+        _received = None
         for s in self.SIGNALS:
             try:
                 self._old[s] = signal.signal(s, self._handler)
@@ -59,6 +78,8 @@ class handle_signals:
         return self
 
     def __exit__(self, *exc) -> None:
+        global _received
+        _received = None
         for s, old in self._old.items():
             try:
                 signal.signal(s, old)
@@ -81,38 +102,49 @@ def run_cli(app, *, args: list[str] | None = None, prog_name: str = "canopy") ->
         from click import exceptions as click_exceptions
 
     try:
-        with handle_signals():
+        with handle_signals() as signals:
             try:
                 rv = app(args=args, prog_name=prog_name, standalone_mode=False)
+                check_interrupted()
             except Interrupted:
                 raise
-            except CanopyError as exc:
-                _error(exc)
-                return exc.exit_code
-            except click_exceptions.NoArgsIsHelpError as exc:
-                exc.show()
-                return exc.exit_code
-            except click_exceptions.UsageError as exc:
-                hint = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
-                _error(exc.format_message() + hint)
-                return 2
-            except typer.Abort:
-                _error("aborted")
-                return 1
-            except click_exceptions.ClickException as exc:
-                _error(exc.format_message())
-                return exc.exit_code
-            except OSError as exc:
-                if exc.errno == errno.EPIPE:
-                    return 1
-                where = f"{exc.filename}: " if exc.filename else ""
-                _error(f"{where}{exc.strerror or exc}; check the path, free space and permissions")
-                return 2
-            except MemoryError:
-                _error("out of memory; use smaller sizes (images, textures, frames)")
-                return 2
+            except BaseException:
+                if signals.received is not None:  # the signal's exception came back as another one
+                    raise Interrupted(signals.received) from None
+                rv = _report(sys.exc_info()[1], click_exceptions, typer)
     except Interrupted as exc:
         name = signal.Signals(exc.signum).name
         print(f"canopy: interrupted by {name}; partial outputs removed", file=sys.stderr)
         return exc.exit_code
     return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
+
+
+def _report(exc: BaseException, click_exceptions, typer) -> int:
+    """One line for an error a user can act on, and the exit status; anything else propagates."""
+    try:
+        raise exc
+    except CanopyError as exc:
+        _error(exc)
+        return exc.exit_code
+    except click_exceptions.NoArgsIsHelpError as exc:
+        exc.show()
+        return exc.exit_code
+    except click_exceptions.UsageError as exc:
+        hint = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+        _error(exc.format_message() + hint)
+        return 2
+    except typer.Abort:
+        _error("aborted")
+        return 1
+    except click_exceptions.ClickException as exc:
+        _error(exc.format_message())
+        return exc.exit_code
+    except OSError as exc:
+        if exc.errno == errno.EPIPE:
+            return 1
+        where = f"{exc.filename}: " if exc.filename else ""
+        _error(f"{where}{exc.strerror or exc}; check the path, free space and permissions")
+        return 2
+    except MemoryError:
+        _error("out of memory; use smaller sizes (images, textures, frames)")
+        return 2
