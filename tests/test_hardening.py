@@ -440,7 +440,7 @@ def test_signal_during_a_cache_build(tmp_path, signum):
 
 
 def test_sigterm_during_a_reference_render(work):
-    proc = start_canopy(["reference", "render", "leaf", "--width", "64", "--height", "64", "--spp", "4096",
+    proc = start_canopy(["reference", "render", "leaf", "--width", "64", "--height", "64", "--spp", "16384",
                          "--passes", "64", "--out", "out/ref.exr"], cwd=work)
     time.sleep(4.0)
     proc.send_signal(signal.SIGTERM)
