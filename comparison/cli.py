@@ -39,6 +39,9 @@ def doctor(variant: str = typer.Option(None, help="force this Mitsuba variant (a
     from realtime.context import gl_info
     from reference.variant import cache_dir, choose_variant, detect
 
+    from scenes.mitsuba_variant import check_variant_name
+
+    check_variant_name(variant)
     console = Console(stderr=True)
     gl_error = None
     try:
@@ -87,6 +90,9 @@ def validate(suite: str = typer.Option("quick", help="suite name"),
     from comparison.suites import get_suite
     from comparison.validate import check_validate_options, run_suite
 
+    from scenes.mitsuba_variant import check_variant_name
+
+    check_variant_name(variant)
     picked = get_suite(suite)
     out, spp, resolution = check_validate_options(picked, out=out, spp=spp, resolution=resolution, only=only)
     result = run_suite(picked, out, variant=variant, spp=spp,

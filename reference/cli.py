@@ -34,6 +34,9 @@ def render(scene: str = typer.Argument(..., help="scene name or path to a scene 
 
     if out.suffix.lower() != ".exr":
         raise CanopyError(f"{out}: the reference is linear HDR; write it as .exr")
+    from scenes.mitsuba_variant import check_variant_name
+
+    check_variant_name(variant)
     out = check_output_file(out, name="--out", suffixes=(".exr",))
     var_path = check_output_file(out.with_name(out.stem + "_variance.exr"), name="--out (its variance file)")
     passes = check_int(passes, name="--passes", minimum=2, maximum=MAX_PASSES,

@@ -39,7 +39,8 @@ from scenes.cache import cache_dir, cache_entry_path, can_store
 from scenes.errors import CanopyError
 
 __all__ = ["VARIANT_ORDER", "ENV_VARIANT", "ProbeResult", "Detection", "find_libllvm", "configure_llvm",
-           "cache_dir", "probe_variant", "detect", "choose_variant", "activate", "active_variant"]
+           "cache_dir", "probe_variant", "detect", "choose_variant", "check_variant_name", "activate",
+           "active_variant"]
 
 VARIANT_ORDER = ("cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
 ENV_VARIANT = "CANOPY_MITSUBA_VARIANT"
@@ -214,6 +215,15 @@ def detect(*, refresh: bool = False, progress=None) -> Detection:
         detection.probes.append(probe_variant(variant))
     _store(path, detection)
     return detection
+
+
+def check_variant_name(variant: str | None) -> str | None:
+    """``variant`` (or ``$CANOPY_MITSUBA_VARIANT``) checked by name before any probing; None stays None."""
+    wanted = variant or os.environ.get(ENV_VARIANT) or None
+    if wanted and wanted not in VARIANT_ORDER:
+        where = "--variant" if variant else ENV_VARIANT
+        raise CanopyError(f"{where} = '{wanted}': unknown Mitsuba variant; choose one of {', '.join(VARIANT_ORDER)}")
+    return variant
 
 
 def choose_variant(variant: str | None = None, *, detection: Detection | None = None) -> str:

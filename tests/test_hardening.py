@@ -148,6 +148,9 @@ BAD_OPTIONS = [
     (["reference", "render", "leaf", "--seed", "-1", "--out", "r.exr"], "--seed"),
     (["reference", "render", "leaf", "--seed", "99999999999", "--out", "r.exr"], ("--seed", "32-bit")),
     (["reference", "render", "leaf", "--out", "r.png"], ".exr"),
+    (["reference", "render", "leaf", "--variant", "gpu_rgb", "--out", "r.exr"], "--variant"),
+    (["validate", "--variant", "gpu_rgb", "--out", "v"], "--variant"),
+    (["doctor", "--variant", "gpu_rgb"], "--variant"),
     (["validate", "--only", "leaf-back-lit", "--spp", "0", "--out", "v"], "--spp"),
     (["validate", "--only", "leaf-back-lit", "--resolution", "0", "--out", "v"], "--resolution"),
     (["validate", "--only", "leaf-back-lit", "--resolution", "-8", "--out", "v"], "--resolution"),
@@ -251,6 +254,24 @@ def test_bad_scene_field_is_one_line(work, capsys, name, edit, needle):
     before, cache_before = _tree(work), _tree(_cache())
     rc, _, err = run_inprocess(["realtime", "render", scene, "--out", "x.exr"], capsys)
     assert_one_line_error(rc, err, needle)
+    assert _tree(work) == before and _tree(_cache()) == cache_before
+
+
+def test_tree_definition_too_big_for_memory(work, capsys):
+    """A tree definition whose branch counts multiply past the machine's memory: refused before generating."""
+    import tomli_w
+
+    from scenes.trees import tree_params
+    from scenes.trees.params import tree_params_to_dict
+
+    data = tree_params_to_dict(tree_params("tree-dense-ci"))
+    for level in data["level"][1:]:
+        level["count"] = 400
+    (work / "huge-tree.toml").write_text(tomli_w.dumps(data))
+    _scene_variant(work, "huge.toml", lambda d: d.__setitem__("trees", [{"tree": "huge-tree.toml"}]))
+    before, cache_before = _tree(work), _tree(_cache())
+    rc, _, err = run_inprocess(["scene", "info", "huge.toml"], capsys)
+    assert_one_line_error(rc, err, ("huge-tree.toml", "memory"))
     assert _tree(work) == before and _tree(_cache()) == cache_before
 
 

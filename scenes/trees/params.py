@@ -185,6 +185,16 @@ class TreeParams:
         for k, lv in enumerate(self.levels):
             _check_level(lv, k, where)
         _check_leaves(self.leaves, where)
+        from scenes.limits import MAX_SEED, check_memory
+
+        if self.seed > MAX_SEED:
+            raise CanopyError(f"{where}: [tree] key 'seed' = {self.seed}: must be at most {MAX_SEED} (32-bit)")
+        counts = self.branch_counts
+        vertices = sum(n * (lv.segments + 1) * (lv.sides + 1) for n, lv in zip(counts, self.levels))
+        vertices += 4 * counts[-1] * self.leaves.per_twig
+        # positions, normals, uvs, tangents and ids, the ground truth and the animation data of each vertex
+        check_memory(256.0 * vertices, what=f"{where}: a tree of {counts[-1]} twigs and about {vertices:.3g} vertices",
+                     fix="lower the [[level]] counts, segments, sides or [leaves] per_twig")
         return self
 
     @property
