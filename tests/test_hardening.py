@@ -78,14 +78,14 @@ def start_canopy(args, *, env=None, cwd=None) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True, env=full_env, cwd=cwd)
 
 
-def _wait_for(predicate, timeout: float, proc: subprocess.Popen | None = None) -> bool:
+def _wait_for(predicate, timeout: float, proc: subprocess.Popen | None = None, poll_s: float = 0.01) -> bool:
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         if predicate():
             return True
         if proc is not None and proc.poll() is not None:
             return False
-        time.sleep(0.05)
+        time.sleep(poll_s)
     return False
 
 
@@ -366,6 +366,26 @@ def test_stale_temp_files_are_removed_when_the_cache_opens(tmp_path, monkeypatch
     cache.open_cache()
     assert not stale_dead.exists() and not stale_old.exists() and not stale_dir.exists()
     assert fresh.exists() and entry.exists()  # a live writer's file, and a real entry, stay
+
+
+def test_sigkill_debris_is_removed_on_the_next_open(tmp_path, monkeypatch):
+    """SIGKILL cannot be handled: the writer's temporary file stays, and the next open of the cache removes it."""
+    from scenes import cache
+
+    root = tmp_path / "c"
+    proc = start_canopy(["scene", "build", "tree-dense"], env={"CANOPY_CACHE_DIR": str(root)})
+    temps = lambda: [p for p in root.rglob("*") if p.name.startswith(".") and ".~" in p.name]  # noqa: E731
+    try:
+        seen = _wait_for(temps, 120, proc)
+    finally:
+        proc.kill()
+        proc.communicate()
+    if not seen:
+        pytest.skip("the build finished before a temporary file was seen")
+    assert temps(), "SIGKILL should leave the temporary file"
+    monkeypatch.setenv("CANOPY_CACHE_DIR", str(root))
+    cache.open_cache()
+    assert not temps()
 
 
 def test_corrupt_cache_entries_are_rebuilt(tmp_path):
