@@ -8,7 +8,6 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import typer
@@ -206,9 +205,9 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
 def main() -> None:
     """Console-script entry point: run the app; bad input ends in one line and exit 2, SIGINT / SIGTERM in a
     clean stop with exit 130 / 143 (:func:`scenes.signals.run_cli`)."""
-    from scenes.signals import run_cli
+    from scenes.signals import main as run_main
 
-    sys.exit(run_cli(app))
+    run_main(app)
 
 
 if __name__ == "__main__":

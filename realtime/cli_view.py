@@ -157,11 +157,9 @@ def _standalone_app() -> typer.Typer:
 
 
 def main() -> None:
-    import sys
+    from scenes.signals import main as run_main
 
-    from scenes.signals import run_cli
-
-    sys.exit(run_cli(_standalone_app()))
+    run_main(_standalone_app())
 
 
 if __name__ == "__main__":

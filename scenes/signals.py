@@ -1,6 +1,6 @@
 """Running a command line: one-line errors, and SIGINT / SIGTERM handled alike.
 
-:func:`run_cli` runs a typer app the way every ``canopy`` entry point does:
+:func:`run_cli` runs a typer app the way every ``canopy`` entry point does (:func:`main`):
 
 * a :class:`~scenes.errors.CanopyError`, a usage error (unknown option, ``--width abc``) or an
   operating-system error (disk full, ...) ends with exactly one line ``canopy: error: ...`` on stderr and
@@ -15,12 +15,13 @@
 from __future__ import annotations
 
 import errno
+import os
 import signal
 import sys
 
 from scenes.errors import CanopyError
 
-__all__ = ["Interrupted", "run_cli", "handle_signals", "check_interrupted", "received_signal"]
+__all__ = ["Interrupted", "run_cli", "main", "handle_signals", "check_interrupted", "received_signal"]
 
 #: the signal received while :class:`handle_signals` is active (None: none)
 _received: int | None = None
@@ -113,10 +114,31 @@ def run_cli(app, *, args: list[str] | None = None, prog_name: str = "canopy") ->
                     raise Interrupted(signals.received) from None
                 rv = _report(sys.exc_info()[1], click_exceptions, typer)
     except Interrupted as exc:
+        global _last_interrupt
+        _last_interrupt = exc.signum
         name = signal.Signals(exc.signum).name
         print(f"canopy: interrupted by {name}; partial outputs removed", file=sys.stderr)
         return exc.exit_code
     return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
+
+
+_last_interrupt: int | None = None
+
+
+def main(app) -> None:
+    """A console-script entry point: :func:`run_cli`, then exit with its status. After a signal the
+    clean-up has run (temporary files removed), and the process ends without the interpreter's
+    finalisation: native libraries stopped mid-work (Dr.Jit's worker threads, a GL context) can abort
+    in it, which would turn exit 143 into a crash."""
+    code = run_cli(app)
+    if _last_interrupt is not None:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:
+                pass
+        os._exit(code)
+    sys.exit(code)
 
 
 def _report(exc: BaseException, click_exceptions, typer) -> int:

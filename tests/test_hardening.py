@@ -495,7 +495,7 @@ def test_validate_replaces_its_folder_and_sigterm_keeps_the_old_run(tmp_path):
     args = ["validate", "--only", "leaf-back-lit", "--resolution", "16", "--spp", "4", "--quiet", "--out", out]
     res = run_canopy(args)
     assert res.returncode in (0, 1), res.stderr
-    assert (out / "metrics.json").is_file() and (out / "report.html").is_file()
+    assert (out / "metrics.json").is_file() and (out / "report.html").is_file(), res.stderr
     (out / "stray.txt").write_text("from another run")
     old = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     proc = start_canopy(args)
@@ -505,8 +505,9 @@ def test_validate_replaces_its_folder_and_sigterm_keeps_the_old_run(tmp_path):
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err
-    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == old  # the old run, untouched
-    assert not staging()
+    now = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert now == old, (sorted(set(now) ^ set(old)), err)  # the old run, untouched
+    assert not staging(), (staging(), err)
     res = run_canopy(args)  # a complete run replaces the folder: no file of the earlier run stays
     assert res.returncode in (0, 1), res.stderr
     assert not (out / "stray.txt").exists() and (out / "metrics.json").is_file()
