@@ -59,11 +59,9 @@ def record(scene: str = typer.Argument(..., help="scene name or path to a scene 
     The path is written to OUT when the window closes (and whenever the GUI's 'save' is pressed).
     """
     from realtime.camera_path import CameraPath
-    from realtime.viewer.app import ViewerOptions, create_window, Viewer
+    from realtime.viewer.app import ViewerOptions, Viewer, check_viewer_options, create_window
     from scenes.catalogue import get_scene
     from scenes.errors import CanopyError
-
-    from realtime.viewer.app import check_viewer_options
 
     if Path(out).suffix.lower() not in (".toml", ".json"):
         raise CanopyError(f"{out}: camera paths are .toml or .json")

@@ -23,19 +23,16 @@ def render(scene: str = typer.Argument(..., help="scene name or path to a scene 
     """Render SCENE's reference to OUT, with the per-pixel variance of the mean beside it."""
     from rich.progress import Progress
 
-    from reference.render import render_reference
+    from reference.render import MAX_PASSES, MAX_SPP, max_seed, render_reference
     from reference.variant import activate
     from scenes.catalogue import get_scene
     from scenes.errors import CanopyError
     from scenes.imageio import write_exr
-
-    from reference.render import MAX_PASSES, MAX_SPP, max_seed
     from scenes.limits import MAX_IMAGE_SIDE, check_image_size, check_int, check_output_file
+    from scenes.mitsuba_variant import check_variant_name
 
     if out.suffix.lower() != ".exr":
         raise CanopyError(f"{out}: the reference is linear HDR; write it as .exr")
-    from scenes.mitsuba_variant import check_variant_name
-
     check_variant_name(variant)
     out = check_output_file(out, name="--out", suffixes=(".exr",))
     var_path = check_output_file(out.with_name(out.stem + "_variance.exr"), name="--out (its variance file)")
