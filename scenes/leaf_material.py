@@ -87,7 +87,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 
@@ -333,13 +332,10 @@ def save_material(material: LeafMaterial, path: str | os.PathLike) -> Path:
 
 def load_material(path: str | os.PathLike) -> LeafMaterial:
     """Read a material file of :func:`save_material`; errors name the file and the key."""
+    from scenes.tomlfile import read_toml
+
     path = Path(path)
-    if not path.is_file():
-        raise CanopyError(f"{path}: no such leaf material file; write one with 'canopy material fit ... --out FILE'")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise CanopyError(f"{path}: malformed TOML ({exc}); fix the file") from None
+    data = read_toml(path, missing="no such leaf material file; write one with 'canopy material fit ... --out FILE'")
     if data.pop("format", None) != "canopy-leaf-material" or data.pop("version", None) != 1:
         raise CanopyError(f"{path}: not a Canopy leaf material (format = 'canopy-leaf-material', version = 1 "
                           f"expected); write one with 'canopy material fit'")

@@ -28,14 +28,10 @@ def fit(
     name: str = typer.Option("custom", "--name", help="the material's species name"),
 ) -> None:
     """Run PROSPECT-D, fit the multipole and transport media to its R and T, write a material file."""
-    from pathlib import Path
-
-    from scenes.errors import CanopyError
     from scenes.leaf_material import from_prospect, save_material
+    from scenes.limits import check_output_file
 
-    path = Path(out)
-    if path.is_dir():
-        raise CanopyError(f"--out {out}: is a directory; give a file name such as my-leaf.toml")
+    path = check_output_file(out, name="--out", suffixes=(".toml",))
     mat = from_prospect(N=N, cab=cab, car=car, ant=ant, cbrown=cbrown, cw=cw, cm=cm, thickness_mm=thickness_mm,
                         ior=ior, roughness=roughness, g=g, species=name)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -539,11 +538,8 @@ def save_scene(scene: Scene, path: str | os.PathLike) -> Path:
 
 def load_scene(path: str | os.PathLike) -> Scene:
     """Read a scene TOML file; errors name the file, the key and the fix."""
+    from scenes.tomlfile import read_toml
+
     path = Path(path)
-    if not path.is_file():
-        raise CanopyError(f"{path}: no such scene file; pass a scene name (see 'canopy scene list') or a .toml path")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise CanopyError(f"{path}: malformed TOML ({exc}); fix the file") from exc
+    data = read_toml(path, missing="no such scene file; pass a scene name (see 'canopy scene list') or a .toml path")
     return scene_from_dict(data, where=str(path), base_dir=str(path.parent))

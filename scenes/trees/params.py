@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -333,14 +332,10 @@ def tree_params_to_dict(params: TreeParams) -> dict:
 
 def load_tree_params(path: str | os.PathLike) -> TreeParams:
     """Read a tree definition TOML file (see the module docstring)."""
-    path = Path(path)
-    if not path.is_file():
-        raise CanopyError(f"{path}: no such tree definition file; pass a .toml path or use "
-                          f"scenes.trees.definition_path(name)")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise CanopyError(f"{path}: malformed TOML ({exc}); fix the file") from exc
+    from scenes.tomlfile import read_toml
+
+    data = read_toml(path, missing="no such tree definition file; pass a .toml path or use "
+                                   "scenes.trees.definition_path(name)")
     return tree_params_from_dict(data, where=str(path))
 
 
