@@ -4,7 +4,7 @@ the references need only Mitsuba and NumPy):
 
     python benchmarks/gpu_leaf_references.py OUT.npz [variant] [transport_spp] [seconds]
 
-On the CPU box: ``python benchmarks/leaf_study_cpu.py OUT_DIR --references OUT.npz --full``. Each direction
+On the CPU box: ``python benchmarks/leaf_study_cpu.py OUT_DIR --references OUT.npz``. Each direction
 is saved as it finishes, so a run cut short by its time limit keeps what it rendered; with ``seconds``
 the script stops starting new directions when it would run past it.
 """
@@ -26,7 +26,8 @@ def main() -> None:
     tspp = int(sys.argv[3]) if len(sys.argv) > 3 else 65536
     budget = float(sys.argv[4]) if len(sys.argv) > 4 else 1e30
     activate(variant)
-    study = replace(FULL_LEAF_STUDY, ablation=True, transport_spp=tspp)
+    # the 2026-12-13 full setting: 64 x 64 texels, 8192 spp for the g = 0 media, more for the forward-peaked one
+    study = replace(FULL_LEAF_STUDY, resolution=64, spp=8192, grid=256, ablation=True, transport_spp=tspp)
     t0 = time.perf_counter()
     textures, material, mesh = study_leaf(study)
     refs, per = {}, 0.0

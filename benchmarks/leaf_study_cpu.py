@@ -1,12 +1,12 @@
-"""The full leaf study's 16 sun directions with the g = 0 ablation, scored on this machine:
+"""The full leaf study (16 sun directions, with the g = 0 ablation) without the rest of the suite:
 
     python benchmarks/leaf_study_cpu.py OUT_DIR [--resolution 32] [--spp 2048]
     python benchmarks/leaf_study_cpu.py OUT_DIR --references refs.npz   # rendered on a GPU
 
-Without ``--references`` the references are path traced here, at the quick study's resolution and
-samples by default (the full 64 x 64 texels at 8192 spp take hours on 2 cores against the
-forward-peaked reference; docs/leaf-study.md). With it, the study takes the full settings and the
-references of benchmarks/gpu_leaf_references.py. Writes OUT_DIR/leaf_section.json and the pictures under
+Without ``--references`` the references are path traced here, at the full study's 32 x 32 texels and
+2048 spp by default (64 x 64 at 8192 spp take hours on 2 cores against the forward-peaked reference;
+docs/leaf-study.md). With it, the study takes the references of benchmarks/gpu_leaf_references.py
+(64 x 64 texels, more samples) and their settings. Writes OUT_DIR/leaf_section.json and the pictures under
 OUT_DIR/leaf/, and prints the summary.
 """
 
@@ -34,7 +34,8 @@ def main() -> None:
         tspp = {r["spp"]["transport"] for r in refs.values()}.pop()
         directions = tuple(d for d in FULL_LEAF_STUDY.directions
                            if f"{d[2]}-e{d[0]:g}-a{d[1]:g}" in refs)
-        study = replace(FULL_LEAF_STUDY, ablation=True, transport_spp=tspp, directions=directions)
+        study = replace(FULL_LEAF_STUDY, resolution=64, spp=8192, grid=256, ablation=True, transport_spp=tspp,
+                        directions=directions)
     else:
         refs = None
         study = replace(FULL_LEAF_STUDY, resolution=a.resolution, spp=a.spp, grid=128, ablation=True)

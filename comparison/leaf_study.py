@@ -169,9 +169,12 @@ QUICK_LEAF_STUDY = LeafStudy(
     resolution=32, spp=2048, ablation=False, btdf_incidence_deg=(30.0,), btdf_spp=1 << 13,
     directions=((60.0, 30.0, "front"), (15.0, 200.0, "front"), (45.0, 120.0, "back"), (8.0, 300.0, "back")),
     slab_thickness_mm=(0.1, 0.17, 0.3), slab_spp=1 << 14, grid=128, thresholds=_QUICK_THRESHOLDS)
-#: 64 x 64 texels (1.4 x 1.9 mm), 16 directions, 8192 spp: about 2 % noise per texel; about 15 minutes on
-#: the 2-core CPU box (two references per direction), a minute or two with cuda_ad_rgb on an H100
-FULL_LEAF_STUDY = LeafStudy(spp=8192, thresholds=_FULL_THRESHOLDS)
+#: 16 directions at 32 x 32 texels (2.8 x 3.8 mm), 2048 spp, three references per direction (the
+#: forward-peaked medium, the multipole's, the g = 0 ablation): ~28 % noise per texel against the
+#: forward-peaked reference, 54 minutes on the 2-core CPU box while shared with other jobs (2026-12-18).
+#: The 2026-12-13 setting (64 x 64 texels at 8192 spp, ~2 % noise against the g = 0 medium) would take
+#: hours there now; benchmarks/gpu_leaf_references.py renders such references on a GPU.
+FULL_LEAF_STUDY = LeafStudy(resolution=32, spp=2048, grid=128, thresholds=_FULL_THRESHOLDS)
 STUDIES = {"quick": QUICK_LEAF_STUDY, "full": FULL_LEAF_STUDY}
 
 
