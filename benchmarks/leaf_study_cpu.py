@@ -31,11 +31,14 @@ def main() -> None:
     out = Path(a.out)
     if a.references:
         refs = load_references(a.references)
-        tspp = {r["spp"]["transport"] for r in refs.values()}.pop()
+        spps = {(r["spp"]["transport"], r["spp"]["multipole"]) for r in refs.values()}
+        if len(spps) != 1:
+            raise SystemExit(f"{a.references}: the directions were rendered with different samples {sorted(spps)}")
+        tspp, spp = spps.pop()
         directions = tuple(d for d in FULL_LEAF_STUDY.directions
                            if f"{d[2]}-e{d[0]:g}-a{d[1]:g}" in refs)
-        study = replace(FULL_LEAF_STUDY, resolution=64, spp=8192, grid=256, ablation=True, transport_spp=tspp,
-                        directions=directions)
+        study = replace(FULL_LEAF_STUDY, resolution=64, spp=spp, grid=256, ablation=True, transport_spp=tspp,
+                        directions=directions)  # benchmarks/gpu_leaf_references.py's texels and mesh
     else:
         refs = None
         study = replace(FULL_LEAF_STUDY, resolution=a.resolution, spp=a.spp, grid=128, ablation=True)

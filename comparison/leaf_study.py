@@ -124,8 +124,8 @@ class LeafStudy:
     thresholds: tuple = ()
     #: also path trace the g = 0 medium (``model="transport-isotropic"``), for the ablation rows
     ablation: bool = True
-    #: samples per pixel of the forward-peaked reference (None: ``spp``); it is ~10 x noisier per sample
-    #: than the two g = 0 media (reference/leaf_paths.py), so a GPU run gives it more
+    #: samples per pixel of the forward-peaked reference (None: ``spp``); per sample its standard deviation
+    #: is ~6 x that of the two g = 0 media (reference/leaf_paths.py), so a GPU run gives it more
     transport_spp: int | None = None
     #: sun zenith angles (deg) of the slab BRDF / BTDF plot (:func:`reference.slab.slab_btdf`)
     btdf_incidence_deg: tuple = (0.0, 30.0, 60.0)
@@ -540,6 +540,13 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         refs = references[tag] if references is not None else _direction_references(
             study, textures, material, mesh, k)
         (ref, var), (ref_mp, var_mp) = refs["transport"], refs["multipole"]
+        if ref.shape[:2] != textures.alpha.shape or ref_mp.shape != ref.shape:
+            from scenes.errors import CanopyError
+
+            raise CanopyError(f"leaf study references for {tag}: {ref.shape[1]}x{ref.shape[0]} pixels, the study's "
+                              f"leaf has {study.resolution}x{study.resolution} texels; render them with the same "
+                              f"LeafStudy settings")
+        ref_spp = refs["spp"]
         timings["reference"] += time.perf_counter() - t
         t = time.perf_counter()
         images = {
@@ -605,11 +612,11 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     timings["total"] = time.perf_counter() - t0
     return {
         "study": {"species": study.species, "seed": study.seed, "resolution": study.resolution, "spp": study.spp,
-                  "transport_spp": int(study.transport_spp or study.spp),
+                  "transport_spp": int(ref_spp["transport"]),
                   "texel_mm": [textures.size_mm[0] / study.resolution, textures.size_mm[1] / study.resolution],
                   "directions": len(study.directions), "estimator": "boundary-nee", "grid": study.grid,
                   "reference_medium": f"transport: HG g = {material.phase_g('transport'):g} "
-                                      f"(ablation g = 0: {'rendered' if study.ablation else 'not rendered'})"},
+                                      f"(ablation g = 0: {'rendered' if 'transport-isotropic' in ref_spp else 'not rendered'})"},
         "rows": rows,
         "summary": summary,
         "metrics": summary,

@@ -189,7 +189,8 @@ def _leaf_html(leaf: dict) -> str:
     return f"""<div class=exp id=leaf><h2>leaf: the HL2 leaf against the path-traced volume leaf — {status}</h2>
 <p>{e(st['species'])} leaf (seed {st['seed']}), {st['resolution']}x{st['resolution']} texels of
 {st['texel_mm'][0]:.2f} x {st['texel_mm'][1]:.2f} mm, one texel per pixel, orthographic camera on the unlit side, sun of unit
-irradiance from {st['directions']} directions; reference: volume leaf (grid {st['grid']}), {st['spp']} spp,
+irradiance from {st['directions']} directions; reference: volume leaf (grid {st['grid']}), {st.get('transport_spp', st['spp'])} spp
+(the g = 0 media {st['spp']}),
 {e(st['estimator'])} estimator, medium {e(st.get('reference_medium', 'transport'))}. Each row compares one approximation (thesis section 3.5; decomposition (a)-(d) in
 comparison/leaf_study.py). "Area within 3 %": leaf texels whose transmitted luminance is within 3 % of the
 reference (thesis section 3.5.3's claim); the noise ceiling is what a perfect model would score against this

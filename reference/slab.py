@@ -32,13 +32,14 @@ Angle-resolved (:func:`slab_btdf`)
 The same reciprocity, per outgoing zenith bin: the radiancemeter looks at the slab from the
 *incidence* direction (zenith ``theta_in``), and the environment shines unit radiance only from the
 zenith bin ``[a, b)`` (a full ring of azimuths), above the slab for the reflected side, below it for
-the transmitted side (one bin per colour channel and side; the slab's medium is grey, so the channels
-are three independent measurements). The meter then reads ``int_bin f(w_in, w) cos(theta) dw``; over
-the bin's projected solid angle ``pi (sin^2 b - sin^2 a)`` that is the azimuthally averaged,
-cosine-weighted mean of the slab's BRDF / BTDF ``f`` (1/sr): the radiance leaving into the bin per unit
-irradiance arriving from ``theta_in``. The environment map's rows are bilinearly interpolated, so a
-bin's edges are soft over one row; the normaliser integrates the same interpolated indicator
-(``_bin_projected_solid_angle``), so the mean is exact for the measured weight.
+the transmitted side (one bin per colour channel and side; the slab's medium is grey, so in an RGB
+variant the channels are three independent measurements). The meter then reads
+``int_bin w f(w_in, w) cos(theta) dw``; over the bin's projected solid angle (about
+``pi (sin^2 b - sin^2 a)``) that is the azimuthally averaged, cosine-weighted mean of the slab's BRDF /
+BTDF ``f`` (1/sr): the radiance leaving into the bin per unit irradiance arriving from ``theta_in``.
+The environment map's rows are linearly interpolated, so a bin's edges are soft over one row (0.125
+degrees); the normaliser integrates the same interpolated weight ``w`` where Mitsuba's lookup puts the
+rows (``_bin_projected_solid_angle``).
 
 Check without a medium: a clear slab (``sigma_a = sigma_s`` -> 0) has ``R = 2F/(1+F)``, ``T = (1-F)/(1+F)``
 (incoherent multiple reflections, ``F = ((n-1)/(n+1))^2``), tested in tests/test_slab.py.
@@ -120,6 +121,11 @@ def slab_scene_dict(sigma_a: float, sigma_s: float, thickness_mm: float, ior: fl
     }
 
 
+def _rough_faces(ior: float, roughness: float) -> dict:
+    return {"type": "roughdielectric", "distribution": "beckmann", "alpha": float(roughness),
+            "int_ior": float(ior), "ext_ior": 1.0}
+
+
 def _check_slab(sigma_a, sigma_s, thickness_mm, ior, g, fn: str) -> None:
     for name, v in (("sigma_a", sigma_a), ("sigma_s", sigma_s)):
         if not (np.isfinite(v) and v >= 0):
@@ -133,11 +139,12 @@ def _check_slab(sigma_a, sigma_s, thickness_mm, ior, g, fn: str) -> None:
 
 
 def slab_rt(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g: float = 0.0, *,
-            spp: int = 1 << 16, batches: int = 16, seed: int = 0) -> SlabResult:
+            spp: int = 1 << 16, batches: int = 16, seed: int = 0, roughness: float = 0.0) -> SlabResult:
     """Total hemispherical ``(R, T)`` of an infinite slab lit at normal incidence, path traced.
 
     ``sigma_a``, ``sigma_s`` in 1/mm, ``thickness_mm`` in mm, ``ior`` relative to the surrounding air,
-    ``g`` the Henyey-Greenstein anisotropy. ``spp`` samples in all, split over ``batches`` seeds.
+    ``g`` the Henyey-Greenstein anisotropy; ``roughness``: Beckmann alpha of both faces (0: smooth, as
+    the adding-doubling fits assume). ``spp`` samples in all, split over ``batches`` seeds.
     Returns a :class:`SlabResult` (unpacks as ``R, T``). Activates a Mitsuba variant
     (:func:`reference.variant.activate`) when none is active.
     """
@@ -150,7 +157,10 @@ def slab_rt(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g: 
         activate()
     import mitsuba as mi
 
-    scene = mi.load_dict(slab_scene_dict(sigma_a, sigma_s, thickness_mm, ior, g, spp=per))
+    d = slab_scene_dict(sigma_a, sigma_s, thickness_mm, ior, g, spp=per)
+    if roughness > 0.0:
+        d["slab"]["bsdf"] = _rough_faces(ior, roughness)
+    scene = mi.load_dict(d)
     vals = []
     for b in range(batches):
         img = np.asarray(mi.render(scene, spp=per, seed=int(seed) * 1000003 + b), dtype=np.float64).reshape(-1)
@@ -161,7 +171,7 @@ def slab_rt(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g: 
     return SlabResult(R=float(mean[0]), T=float(mean[1]), R_err=float(err[0]), T_err=float(err[1]), spp=per * batches)
 
 
-_BTDF_ENV_HEIGHT = 1440  # rows of 0.125 degrees: bin edges on whole rows for bins of multiples of 0.125 deg
+_BTDF_ENV_HEIGHT = 1440  # lat-long rows; even, so that the horizon falls between two rows
 
 
 @dataclass(frozen=True)
@@ -196,13 +206,18 @@ class SlabBTDF:
         return float(np.sum(self.transmitted * self.projected_solid_angle))
 
 
+def _ring_rows(lo_deg: float, hi_deg: float) -> tuple[int, int]:
+    """The rows ``[r0, r1)`` (counted from the pole of the ring's side) set to 1 for zenith ``[lo, hi)``."""
+    row_deg = 180.0 / _BTDF_ENV_HEIGHT
+    return int(round(lo_deg / row_deg)), int(round(hi_deg / row_deg))
+
+
 def _ring_env(lo_deg: float, hi_deg: float, channel: int, side: str) -> np.ndarray:
     """Lat-long map (local +Y = the slab's normal) emitting 1 in ``channel`` from zenith ``[lo, hi)``
     measured from +Z (``side = "up"``) or from -Z (``"down"``)."""
     h = _BTDF_ENV_HEIGHT
     img = np.zeros((h, 2 * h, 3), dtype=np.float32)
-    row_deg = 180.0 / h
-    r0, r1 = int(round(lo_deg / row_deg)), int(round(hi_deg / row_deg))
+    r0, r1 = _ring_rows(lo_deg, hi_deg)
     if side == "up":
         img[r0:r1, :, channel] = 1.0
     else:
@@ -211,15 +226,17 @@ def _ring_env(lo_deg: float, hi_deg: float, channel: int, side: str) -> np.ndarr
 
 
 def _bin_projected_solid_angle(lo_deg: float, hi_deg: float) -> float:
-    """``int w(theta) cos(theta) dw`` of the ring's indicator as Mitsuba's envmap sees it: a row's value
-    belongs to its centre and is linearly interpolated between row centres (texel-centred bilinear
-    lookup), integrated numerically on a fine grid."""
+    """``int w(theta) cos(theta) dw`` of the ring's weight as Mitsuba's ``envmap`` sees it: its lookup
+    scales the polar coordinate by ``rows - 1``, so row ``i`` sits at zenith ``i * 180 / (rows - 1)`` and
+    values are linearly interpolated between rows (mitsuba3 src/emitters/envmap.cpp,
+    ``eval_spectrum``); integrated numerically on a fine grid. The same for both sides (mirrored)."""
     h = _BTDF_ENV_HEIGHT
-    row = 180.0 / h
-    centres = (np.arange(h) + 0.5) * row
-    vals = ((centres >= lo_deg) & (centres < hi_deg)).astype(np.float64)
+    r0, r1 = _ring_rows(lo_deg, hi_deg)
+    vals = np.zeros(h)
+    vals[r0:r1] = 1.0
+    rows_deg = np.arange(h) * (180.0 / (h - 1))
     theta = np.linspace(0.0, 90.0, 180001)
-    w = np.interp(theta, centres, vals)
+    w = np.interp(theta, rows_deg, vals)
     t = np.radians(theta)
     return float(2.0 * np.pi * np.trapezoid(w * np.cos(t) * np.sin(t), t))
 
@@ -263,8 +280,7 @@ def slab_btdf(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g
         d["sensor"]["origin"] = [float(v) for v in origin]
         d["sensor"]["direction"] = [float(v) for v in direction]
         if roughness > 0.0:
-            d["slab"]["bsdf"] = {"type": "roughdielectric", "distribution": "beckmann", "alpha": float(roughness),
-                                 "int_ior": float(ior), "ext_ior": 1.0}
+            d["slab"]["bsdf"] = _rough_faces(ior, roughness)
         scene = mi.load_dict(d)
         for k in range(batches):
             img = np.asarray(mi.render(scene, spp=per, seed=int(seed) * 1000003 + start * 101 + k),

@@ -9,7 +9,7 @@ field               meaning, unit
 ==================  ==========================================================================
 ``thickness_mm``    default slab thickness d (mm): the lamina thickness between the veins
 ``ior``             refractive index of the tissue relative to air (both faces)
-``g``               Henyey-Greenstein anisotropy of the tissue's phase function
+``g``               anisotropy that goes with the multipole set (0: the diffusion model sees sigma_s' only)
 ``roughness``       Beckmann RMS slope m of the Cook-Torrance specular lobe
 ``sigma_a_rgb``     absorption coefficient per linear-RGB channel (1/mm)
 ``sigma_s_rgb``     scattering coefficient per channel (1/mm); reduced sigma_s' = sigma_s (1 - g)
@@ -18,6 +18,9 @@ field               meaning, unit
 ``target_*``        the total (R, T) at normal incidence the coefficients were fitted to
 ``transport_*``     sigma_a, sigma_s (1/mm) fitted to the same targets with *exact* transport
                     (adding-doubling), for path tracing the slab as a volume
+``transport_g``     Henyey-Greenstein anisotropy of that medium (0.9, sources below)
+``isotropic_*``     the same fit with g = 0: the ablation ``model="transport-isotropic"``
+``prospect``        the PROSPECT-D inputs behind the targets
 ==================  ==========================================================================
 
 Sources
@@ -58,7 +61,10 @@ Sources
   (:func:`reference.slab.slab_btdf`, tests/test_slab.py) the slab's transmitted radiance stays
   within +-25 % of its mean over view zenith 0-60 degrees for incidence at 0, 30 and 60 degrees, and
   the unscattered (see-through) part exp(-(sigma_a + sigma_s) d) is below 1 % of T in every channel
-  (below 4e-4 here; with g = 0 it was 71 % of the green and 97 % of the red transmittance).
+  (below 5e-4 here, broadleaf blue 4.1e-4; by the same bound the g = 0 medium's was 67-71 % of the green
+  and 92-96 % of the red transmittance). The value is a stand-in chosen to meet those two measured
+  properties, not a measurement of mesophyll: at g = 0.85 the blue beam is 0.86-0.98 % of T, just
+  inside the bound, at 0.8 it is 4-5 %; 0.9 leaves a margin of about 25.
 * **sigma_a, sigma_s**: *fitted*, per RGB channel and at 510 nm, to the targets:
 
   - ``model="multipole"`` (``sigma_*``): :func:`scenes.multipole.fit_sigma` solves
@@ -87,7 +93,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -181,11 +187,16 @@ class LeafMaterial:
         raise CanopyError(f"leaf material mode '{mode}' is unknown; use 'rgb' or '510nm'")
 
     def unscattered_fraction(self, mode: str = "rgb", model: str = "transport") -> np.ndarray:
-        """The see-through part of the total transmittance at normal incidence: the ballistic
-        transmittance ``exp(-(sigma_a + sigma_s) d)`` over the target ``T``. An upper bound: the faces'
-        Fresnel transmission, (1 - F0)^2 ~ 0.93 at ior 1.48, would lower it a little further."""
+        """The see-through part of the total transmittance at normal incidence: the ballistic beam
+        through both smooth faces with its internal reflections, ``(1 - F)^2 e^-tau / (1 - F^2 e^-2 tau)``
+        (``F`` the faces' normal-incidence Fresnel reflectance, ``tau = (sigma_a + sigma_s) d``), over
+        the target ``T``. At most ``exp(-tau) / T``, the bound the tests hold the media to."""
+        from scenes.multipole import fresnel_dielectric
+
         sa, ss = self.coefficients(mode, model)
-        return np.exp(-(sa + ss) * self.thickness_mm) / self.targets(mode)[1]
+        F = fresnel_dielectric(1.0, self.ior)
+        e = np.exp(-(sa + ss) * self.thickness_mm)
+        return (1.0 - F) ** 2 * e / (1.0 - F * F * e * e) / self.targets(mode)[1]
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -330,6 +341,53 @@ def save_material(material: LeafMaterial, path: str | os.PathLike) -> Path:
     return write_text(path, text + tomli_w.dumps(data))
 
 
+#: keys a material file may leave out (the rest are required, the isotropic set included)
+_OPTIONAL_KEYS = ("chlorophyll_ug_cm2", "prospect")
+
+
+def _material_fields(data: dict) -> dict:
+    """A material file's table checked key by key (types, ranges, targets that a slab can have)."""
+    default = LEAF_MATERIALS["broadleaf"]
+    kw: dict = {}
+    for name, value in data.items():
+        ref = getattr(default, name)
+        if name == "prospect":
+            if not isinstance(value, dict) or set(value) - set(PROSPECT_RANGES):
+                raise CanopyError(f"[prospect] must be a table of {sorted(PROSPECT_RANGES)}")
+            kw[name] = tuple((k, _check_range(f"prospect.{k}", v, *PROSPECT_RANGES[k])) for k, v in value.items())
+        elif isinstance(ref, str):
+            if not isinstance(value, str) or not value:
+                raise CanopyError(f"{name} must be a non-empty string, got {value!r}")
+            kw[name] = value
+        elif isinstance(ref, tuple):
+            if (not isinstance(value, list) or len(value) != 3
+                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                               and x >= 0 for x in value)):
+                raise CanopyError(f"{name} must be a list of 3 non-negative numbers, got {value!r}")
+            kw[name] = tuple(float(x) for x in value)
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise CanopyError(f"{name} must be a non-negative number, got {value!r}")
+            kw[name] = float(value)
+    missing = sorted(f.name for f in fields(LeafMaterial) if f.name not in kw and f.name not in _OPTIONAL_KEYS)
+    if missing:
+        raise CanopyError(f"missing key(s) {missing}")
+    for name in ("thickness_mm", "ior", "roughness"):
+        _check_range(name, kw[name], *_RANGES[name])
+    _check_range("g", kw["g"], *_RANGES["g"], " (Henyey-Greenstein)")
+    _check_range("transport_g", kw["transport_g"], *_RANGES["g"], " (Henyey-Greenstein)")
+    for suffix in ("rgb", "510"):
+        R, T = np.atleast_1d(kw[f"target_R_{suffix}"]), np.atleast_1d(kw[f"target_T_{suffix}"])
+        if np.any(R + T >= 1.0) or np.any(R > 1.0):
+            raise CanopyError(f"target_R_{suffix} + target_T_{suffix} = {(R + T).tolist()}: a leaf absorbs, so "
+                              f"R + T must stay below 1")
+    for pre in ("", "transport_", "isotropic_"):
+        for suffix in ("rgb", "510"):
+            if np.any(np.atleast_1d(kw[f"{pre}sigma_a_{suffix}"]) + np.atleast_1d(kw[f"{pre}sigma_s_{suffix}"]) <= 0):
+                raise CanopyError(f"{pre}sigma_a_{suffix} + {pre}sigma_s_{suffix} must be positive (1/mm)")
+    return kw
+
+
 def load_material(path: str | os.PathLike) -> LeafMaterial:
     """Read a material file of :func:`save_material`; errors name the file and the key."""
     from scenes.tomlfile import read_toml
@@ -343,35 +401,8 @@ def load_material(path: str | os.PathLike) -> LeafMaterial:
     unknown = sorted(set(data) - set(known))
     if unknown:
         raise CanopyError(f"{path}: unknown key(s) {unknown}; known keys are {sorted(known)}")
-    default = LEAF_MATERIALS["broadleaf"]
-    kw = {}
-    for name, value in data.items():
-        ref = getattr(default, name)
-        if name == "prospect":
-            if not isinstance(value, dict) or set(value) - set(PROSPECT_RANGES):
-                raise CanopyError(f"{path}: [prospect] must be a table of {sorted(PROSPECT_RANGES)}")
-            kw[name] = tuple((k, _check_range(k, v, *PROSPECT_RANGES[k])) for k, v in value.items())
-        elif isinstance(ref, str):
-            if not isinstance(value, str):
-                raise CanopyError(f"{path}: {name} must be a string, got {value!r}")
-            kw[name] = value
-        elif isinstance(ref, tuple):
-            if (not isinstance(value, list) or len(value) != 3
-                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                               and x >= 0 for x in value)):
-                raise CanopyError(f"{path}: {name} must be a list of 3 non-negative numbers, got {value!r}")
-            kw[name] = tuple(float(x) for x in value)
-        else:
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise CanopyError(f"{path}: {name} must be a non-negative number, got {value!r}")
-            kw[name] = float(value)
-    missing = sorted(f.name for f in fields(LeafMaterial) if f.name not in kw and f.default is MISSING)
-    if missing:
-        raise CanopyError(f"{path}: missing key(s) {missing}")
     try:
-        for name in ("thickness_mm", "ior", "roughness"):
-            _check_range(name, kw[name], *_RANGES[name])
-        _check_range("transport_g", kw.get("transport_g", 0.9), *_RANGES["g"])
+        kw = _material_fields(data)
     except CanopyError as exc:
         raise CanopyError(f"{path}: {str(exc).removeprefix('leaf material: ')}") from None
     return LeafMaterial(**kw)

@@ -98,6 +98,26 @@ def test_material_fit_command(tmp_path):
     assert not (tmp_path / "x.toml").exists()
 
 
+def test_material_file_out_of_range(tmp_path):
+    import tomllib
+
+    good = save_material(LEAF_MATERIALS["broadleaf"], tmp_path / "good.toml")
+    text = Path(good).read_text()
+    data = tomllib.loads(text)
+    for key, value, word in (("transport_g", 1.5, "transport_g = 1.5 is outside"), ("g", 1.2, "g = 1.2 is outside"),
+                             ("target_T_510", 0.95, "R + T must stay below 1")):
+        bad = text.replace(f"{key} = {data[key]}\n", f"{key} = {value}\n")
+        assert bad != text
+        (tmp_path / "bad.toml").write_text(bad)
+        with pytest.raises(CanopyError) as exc:
+            load_material(tmp_path / "bad.toml")
+        assert word in str(exc.value) and "bad.toml" in str(exc.value) and "\n" not in str(exc.value)
+    missing = "\n".join(line for line in text.splitlines() if not line.startswith("isotropic_sigma_a_510"))
+    (tmp_path / "bad.toml").write_text(missing)
+    with pytest.raises(CanopyError, match="missing key.*isotropic_sigma_a_510"):
+        load_material(tmp_path / "bad.toml")
+
+
 def test_bad_material_file(tmp_path):
     p = tmp_path / "m.toml"
     p.write_text('format = "canopy-leaf-material"\nversion = 1\nspecies = "x"\nior = "high"\n')

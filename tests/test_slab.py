@@ -180,9 +180,10 @@ def test_transport_media_have_no_see_through_beam():
         for mode in ("rgb", "510nm"):
             sa, ss = (np.atleast_1d(v) for v in m.coefficients(mode, model="transport"))
             T = np.atleast_1d(m.targets(mode)[1])
-            ballistic = np.exp(-(sa + ss) * m.thickness_mm) / T  # independent of unscattered_fraction
+            ballistic = np.exp(-(sa + ss) * m.thickness_mm) / T  # the issue's bound, without the faces
             assert np.all(ballistic <= 0.01), (m.species, mode, ballistic)
-            np.testing.assert_allclose(np.atleast_1d(m.unscattered_fraction(mode)), ballistic, rtol=1e-12)
+            # with the faces' Fresnel transmission the beam is a little smaller still
+            assert np.all(np.atleast_1d(m.unscattered_fraction(mode)) <= ballistic)
         assert m.unscattered_fraction("rgb", "transport-isotropic")[1] > 0.5
 
 
@@ -208,25 +209,31 @@ def test_slab_btdf_is_near_lambertian_like_measured_leaves(mitsuba_variant, thet
 
 
 def test_slab_btdf_of_the_isotropic_ablation_shows_the_beam(mitsuba_variant):
-    """With g = 0 the refracted sun direction carries a beam: at 30 degrees incidence the bin holding
-    the exit direction is several times the mean of the others (the see-through leaf)."""
+    """With g = 0 the refracted sun direction carries a beam: at 37.5 degrees incidence (parallel faces:
+    the beam leaves at 37.5 degrees, the centre of the 30-45 degree bin) that bin is the largest and
+    several times the mean of the other bins up to 60 degrees (the see-through leaf)."""
     from reference.slab import slab_btdf
 
-    b = slab_btdf(*_green("transport-isotropic"), 30.0, spp=1 << 14, bins=6, seed=2)
-    peak = b.transmitted[2]  # 30-45 degrees: holds the exit direction (30 degrees, parallel faces)
+    b = slab_btdf(*_green("transport-isotropic"), 37.5, spp=1 << 14, bins=6, seed=2)
+    assert int(np.argmax(b.transmitted)) == 2, b.transmitted
     others = np.delete(b.transmitted[:4], 2)
-    assert peak > 3.0 * others.mean(), b.transmitted
+    assert b.transmitted[2] > 3.0 * others.mean(), b.transmitted
 
 
 def test_slab_btdf_agrees_with_the_random_walk_per_angle(mitsuba_variant):
     """Normal incidence: the transmitted radiance per zenith bin against the NumPy walk's histogram of
-    exit directions (independent of Mitsuba), and the totals against slab_rt's targets."""
+    exit directions (independent of Mitsuba); the walk's totals against the material's PROSPECT targets
+    (independent of the adding-doubling fit), and slab_btdf's total T against the walk's."""
     from reference.slab import slab_btdf
 
     sa, ss, d, n, g = _green()
     b = slab_btdf(sa, ss, d, n, g, 0.0, spp=1 << 15, bins=6, seed=5)
     cos = []
-    R, T, _, _ = random_walk_slab(sa, ss, d, n, g, photons=300_000, seed=7, exit_cosines=cos)
+    R, T, R_err, T_err = random_walk_slab(sa, ss, d, n, g, photons=300_000, seed=7, exit_cosines=cos)
+    from scenes.leaf_material import leaf_material
+
+    R_target, T_target = (float(np.atleast_1d(v)[1]) for v in leaf_material("broadleaf").targets("rgb"))
+    assert abs(R - R_target) < 4 * R_err + 1e-3 and abs(T - T_target) < 4 * T_err + 1e-3, (R, T)
     theta = np.degrees(np.arccos(np.concatenate(cos)))
     counts, _ = np.histogram(theta, bins=b.edges_deg)
     F0_n = F0(n)
@@ -235,4 +242,5 @@ def test_slab_btdf_agrees_with_the_random_walk_per_angle(mitsuba_variant):
     view = b.theta_deg < 75.0
     z = np.abs(b.transmitted - walk)[view] / np.hypot(b.transmitted_err, walk_err)[view]
     assert np.all(z < 4.0), (b.transmitted, walk, z)
-    assert abs(b.T - T) < 0.012, (b.T, T)
+    assert abs(b.T - T) < 4 * np.hypot(np.sqrt(np.sum((b.transmitted_err * b.projected_solid_angle) ** 2)), T_err), \
+        (b.T, T)
