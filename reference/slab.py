@@ -191,11 +191,8 @@ class SlabBTDF:
     reflected_err: np.ndarray
     transmitted_err: np.ndarray
     spp: int
-
-    @property
-    def projected_solid_angle(self) -> np.ndarray:
-        e = np.radians(self.edges_deg)
-        return np.pi * (np.sin(e[1:]) ** 2 - np.sin(e[:-1]) ** 2)
+    #: each bin's projected solid angle (sr) as measured: ~ pi (sin^2 b - sin^2 a), soft edges included
+    projected_solid_angle: np.ndarray
 
     @property
     def R(self) -> float:
@@ -292,4 +289,4 @@ def slab_btdf(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g
     err = vals.std(axis=2, ddof=1) / np.sqrt(batches) / omega
     return SlabBTDF(theta_in_deg=float(theta_in_deg), theta_deg=0.5 * (edges[1:] + edges[:-1]), edges_deg=edges,
                     reflected=mean[0], transmitted=mean[1], reflected_err=err[0], transmitted_err=err[1],
-                    spp=per * batches)
+                    spp=per * batches, projected_solid_angle=omega)
