@@ -23,7 +23,6 @@ the viewer then prints one line ``viewer: {json}`` with frame statistics and the
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
