@@ -496,12 +496,11 @@ def volume_leaf_medium(material, *, mode: str = "rgb", model: str = "transport")
 
 
 def _boundary_bsdf(ior: float, roughness: float) -> dict:
+    from reference.slab import face_bsdf
+
     if roughness < 0:
         raise CanopyError(f"volume leaf roughness {roughness} must be >= 0 (Beckmann RMS slope)")
-    if roughness == 0.0:
-        return {"type": "dielectric", "int_ior": float(ior), "ext_ior": 1.0}
-    return {"type": "roughdielectric", "distribution": "beckmann", "alpha": float(roughness),
-            "int_ior": float(ior), "ext_ior": 1.0}
+    return face_bsdf(ior, roughness)
 
 
 def _mi_mesh(name: str, positions, normals, uvs, faces, bsdf, medium):

@@ -53,7 +53,7 @@ import numpy as np
 
 from scenes.errors import CanopyError
 
-__all__ = ["SlabResult", "SlabBTDF", "slab_rt", "slab_btdf", "slab_scene_dict", "SLAB_HALF_WIDTH_MM"]
+__all__ = ["SlabResult", "SlabBTDF", "slab_rt", "slab_btdf", "slab_scene_dict", "face_bsdf", "SLAB_HALF_WIDTH_MM"]
 
 SLAB_HALF_WIDTH_MM = 30.0
 _ENV_HEIGHT = 512
@@ -121,7 +121,13 @@ def slab_scene_dict(sigma_a: float, sigma_s: float, thickness_mm: float, ior: fl
     }
 
 
-def _rough_faces(ior: float, roughness: float) -> dict:
+def face_bsdf(ior: float, roughness: float) -> dict:
+    """The Mitsuba BSDF of a leaf or slab face in air: a smooth ``dielectric`` at ``roughness = 0``, else a
+    Beckmann ``roughdielectric`` of that alpha (RMS slope)."""
+    if roughness < 0:
+        raise CanopyError(f"face roughness {roughness} must be >= 0 (Beckmann RMS slope)")
+    if roughness == 0.0:
+        return {"type": "dielectric", "int_ior": float(ior), "ext_ior": 1.0}
     return {"type": "roughdielectric", "distribution": "beckmann", "alpha": float(roughness),
             "int_ior": float(ior), "ext_ior": 1.0}
 
@@ -159,7 +165,7 @@ def slab_rt(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g: 
 
     d = slab_scene_dict(sigma_a, sigma_s, thickness_mm, ior, g, spp=per)
     if roughness > 0.0:
-        d["slab"]["bsdf"] = _rough_faces(ior, roughness)
+        d["slab"]["bsdf"] = face_bsdf(ior, roughness)
     scene = mi.load_dict(d)
     vals = []
     for b in range(batches):
@@ -277,7 +283,7 @@ def slab_btdf(sigma_a: float, sigma_s: float, thickness_mm: float, ior: float, g
         d["sensor"]["origin"] = [float(v) for v in origin]
         d["sensor"]["direction"] = [float(v) for v in direction]
         if roughness > 0.0:
-            d["slab"]["bsdf"] = _rough_faces(ior, roughness)
+            d["slab"]["bsdf"] = face_bsdf(ior, roughness)
         scene = mi.load_dict(d)
         for k in range(batches):
             img = np.asarray(mi.render(scene, spp=per, seed=int(seed) * 1000003 + start * 101 + k),
