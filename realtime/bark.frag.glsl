@@ -22,6 +22,7 @@
 #include "parallax.glsl"
 #include "shadow.glsl"
 #include "ambient.glsl"
+#include "tangent_frame.glsl"
 
 uniform int u_bark_mode;
 uniform vec3 u_bark_albedo;             // mode 0: the albedo map's mean (scenes.scene.Scene.bark_reflectance)
@@ -56,8 +57,8 @@ void main()
     vec3 albedo = u_bark_albedo;
     vec3 n = N;
     if (u_bark_mode != 0) {
-        vec3 T = normalize(v_tangent.xyz - N0 * dot(N0, v_tangent.xyz));
-        vec3 B = (v_tangent.w < 0.0 ? -1.0 : 1.0) * cross(N0, T);
+        vec3 T, B;
+        tangent_frame(N0, v_tangent, T, B);
         vec2 uv0 = u_bark_repeat * v_uv;
         vec2 uv = uv0;
         if (u_bark_mode == 2) {

@@ -89,7 +89,7 @@ def record(scene: str = typer.Argument(..., help="scene name or path to a scene 
         last = now
         wnd.swap_buffers()
     rec = viewer.recorder
-    rec.stop(viewer.fly.camera(*viewer._pipeline_size))
+    rec.stop(viewer.fly.camera(*viewer.pipeline_size))
     viewer.pipeline.release()
     if not rec.path.keys:
         typer.echo("no key frames recorded; nothing written")

@@ -6,9 +6,10 @@ Two passes per tree, each instanced over the tree's placements (thesis section 6
   mapping and parallax mapping with offset limiting, Lambertian under the shadow-mapped sun and the
   AO-scaled sky (:mod:`realtime.bark_shading` is its NumPy twin); the texture set is the scene's
   (:meth:`scenes.scene.Scene.bark_texture_set`), repeating, mipmapped;
-* leaves, ``leaf_lambert.frag.glsl``: the foundation's leaf shader, alpha test then Lambert
-  reflection plus Lambertian translucency (thesis section 3.3; the leaf-appearance issue replaces it
-  with normal mapping, Cook-Torrance and the HL2 translucency map).
+* leaves, ``leaf_lambert.frag.glsl`` (the default): alpha test then Lambert reflection plus Lambertian
+  translucency (thesis section 3.3), or ``leaf_hl2.frag.glsl`` (``leaf_shader="thesis"``): normal
+  mapping, front-side Cook-Torrance and the HL2 translucency map (thesis sections 3.3.2-3.3.3,
+  :mod:`realtime.leaf_shading`).
 
 Before them, the shadow pass (:mod:`realtime.shadow`) renders the sun's shadow map; both shaders
 scale the sun's irradiance by the filtered visibility.
@@ -20,7 +21,7 @@ integral on both sides rather than a point sample. Row 0 of the result is the to
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +39,7 @@ from scenes.mesh import compute_tangents
 from scenes.scene import Scene
 from scenes.textures import LeafTextureSet, texture_set_for, uv_rows
 
-__all__ = ["RenderOptions", "SceneRenderer", "render_scene"]
+__all__ = ["RenderOptions", "SceneRenderer", "MeshDraw", "AnimatedMesh", "VERTEX_LAYOUT", "render_scene"]
 
 _HERE = Path(__file__).parent
 MAX_FRAMEBUFFER = 8192
@@ -106,6 +107,86 @@ class RenderOptions:
     bark_shader: str = "parallax"
     params: object | None = None
 
+    def validate(self) -> "RenderOptions":
+        """Raise :class:`CanopyError` for an unknown mode or a wrong type; returns ``self``."""
+        from realtime.leaf_shading import TRANSLUCENCY_MODELS
+        from realtime.params import ShadingParams
+
+        if int(self.supersample) < 1:
+            raise CanopyError(f"supersample = {self.supersample}: must be >= 1")
+        if self.bark_shader not in BARK_MODES:
+            raise CanopyError(f"bark_shader '{self.bark_shader}': use {', '.join(repr(m) for m in BARK_MODES)}")
+        if self.params is not None and not isinstance(self.params, ShadingParams):
+            raise CanopyError(f"RenderOptions.params: a realtime.params.ShadingParams, not {type(self.params).__name__}")
+        if self.shading not in ("full", "unshaded"):
+            raise CanopyError(f"shading '{self.shading}': use 'full' or 'unshaded'")
+        if self.animation is not None and self.animation_mode not in ("feedback", "per-pass"):
+            raise CanopyError(f"animation_mode '{self.animation_mode}': use 'feedback' or 'per-pass'")
+        if self.leaf_shader not in ("lambert", "thesis"):
+            raise CanopyError(f"leaf_shader '{self.leaf_shader}': use 'lambert' or 'thesis'")
+        if self.leaf_shader == "thesis":
+            if self.translucency_model not in TRANSLUCENCY_MODELS:
+                raise CanopyError(f"translucency_model '{self.translucency_model}': use 'hl2' or 'lambertian'")
+            if self.hl2_mode not in ("510nm", "rgb"):
+                raise CanopyError(f"hl2_mode '{self.hl2_mode}': use '510nm' or 'rgb'")
+        return self
+
+
+#: the static vertex buffer of every mesh, in buffer order: (attribute, float components)
+VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_ao_front", 3), ("in_ao_back", 3))
+
+
+def _vertex_format(*names: str) -> tuple[str, ...]:
+    """A moderngl buffer format for the attributes ``names`` of :data:`VERTEX_LAYOUT` (all when none
+    are named), the others skipped, followed by the attribute names: ``("24x 2f 3f 3f", "in_uv", ...)``."""
+    names = names or tuple(n for n, _ in VERTEX_LAYOUT)
+    parts, skip = [], 0
+    for name, size in VERTEX_LAYOUT:
+        if name in names:
+            if skip:
+                parts.append(f"{skip}x")
+                skip = 0
+            parts.append(f"{size}f")
+        else:
+            skip += 4 * size
+    if skip:
+        parts.append(f"{skip}x")
+    return (" ".join(parts), *[n for n, _ in VERTEX_LAYOUT if n in names])
+
+
+def _vertex_bytes(positions, normals, uvs, ao_front, ao_back) -> bytes:
+    """The static vertex buffer's contents, columns in :data:`VERTEX_LAYOUT` order."""
+    columns = (positions, normals, uvs, ao_front, ao_back)
+    for (name, size), col in zip(VERTEX_LAYOUT, columns):
+        if np.shape(col)[1] != size:
+            raise CanopyError(f"vertex attribute {name}: {np.shape(col)[1]} components, the layout has {size}")
+    return np.hstack(columns).astype(np.float32).tobytes()
+
+
+@dataclass(frozen=True)
+class AnimatedMesh:
+    """The transform-feedback state of one animated mesh."""
+
+    animation: object        # realtime.animation.runtime.TreeAnimation
+    attributes: object       # buffer: tangent 4, branch 1, weights 4 per vertex
+    output: object           # buffer: this frame's position 3, normal 3, tangent 4 per vertex
+    vertex_count: int
+
+
+@dataclass(frozen=True)
+class MeshDraw:
+    """One instanced draw: a mesh's GPU buffers, its instances and what it was made from."""
+
+    vbo: object              # the static vertex buffer (:data:`VERTEX_LAYOUT`)
+    ibo: object
+    instances: object        # buffer of the asset's instance matrices
+    instance_count: int
+    is_leaf: bool
+    asset_index: int
+    asset: TreeAsset
+    mesh: object             # the scenes.mesh.Mesh drawn (with tangents)
+    uvs: np.ndarray          # the uvs uploaded (flipped with ``flip_v``)
+
 
 #: texture units of the bark maps (leaf maps: 0, 1 and 8-15; shadow map: 2-4; animation: 5-7)
 BARK_UNITS = {"u_bark_albedo_map": 16, "u_bark_normal": 17, "u_bark_height": 18}
@@ -157,15 +238,9 @@ class SceneRenderer:
     def __init__(self, scene: Scene, *, textures: LeafTextureSet | None = None,
                  bark_textures: BarkTextureSet | None = None, options: RenderOptions | None = None, ctx=None):
         self.scene = scene
-        self.options = options = options or RenderOptions()
+        self.options = options = (options or RenderOptions()).validate()
         self.ctx = ctx = ctx or get_context()
-        if options.bark_shader not in BARK_MODES:
-            raise CanopyError(f"bark_shader '{options.bark_shader}': use {', '.join(repr(m) for m in BARK_MODES)}")
         self.assets = scene_assets(scene)
-        for asset in self.assets:   # OBJ imports carry no tangents: derive them from the uvs
-            for mesh in (asset.branches, asset.leaves):
-                if mesh.tangents is None and mesh.triangle_count:
-                    mesh.tangents = compute_tangents(mesh)
         textures = textures or texture_set_for(scene.leaf_textures, scene.base_dir)
         self.textures = textures
         #: the branches' bark set; its albedo mean is the bark reflectance of the AO bake and of "lambert"
@@ -173,24 +248,16 @@ class SceneRenderer:
         self.bark_reflectance = tuple(float(x) for x in self.bark.mean_albedo)
         self._resources: list = []
         self._vaos: dict = {}
-        self.animated: dict[int, tuple] = {}  # mesh index -> (TreeAnimation, attribute buffer, feedback output, n)
+        self.animated: dict[int, AnimatedMesh] = {}  # mesh index -> its transform-feedback state
         self._ao_cache: dict = {}
         from realtime.params import ShadingParams
 
         self.params = options.params if options.params is not None else ShadingParams()
-        if not isinstance(self.params, ShadingParams):
-            raise CanopyError(f"RenderOptions.params: a realtime.params.ShadingParams, not {type(self.params).__name__}")
-        if options.shading not in ("full", "unshaded"):
-            raise CanopyError(f"shading '{options.shading}': use 'full' or 'unshaded'")
         defines = {"UNSHADED": 1} if options.shading == "unshaded" else {}
-        if options.animation is not None and options.animation_mode not in ("feedback", "per-pass"):
-            raise CanopyError(f"animation_mode '{options.animation_mode}': use 'feedback' or 'per-pass'")
         self.per_pass = options.animation is not None and options.animation_mode == "per-pass"
         self.vertex_defines = {"ANIMATE": 1} if self.per_pass else {}
         self.time = 0.0
         vert = load_glsl(_HERE / "forward.vert.glsl", **self.vertex_defines)
-        if options.leaf_shader not in ("lambert", "thesis"):
-            raise CanopyError(f"leaf_shader '{options.leaf_shader}': use 'lambert' or 'thesis'")
         self.thesis = options.leaf_shader == "thesis"
         leaf_frag = "leaf_hl2.frag.glsl" if self.thesis else "leaf_lambert.frag.glsl"
         self.leaf_prog = self._keep(ctx.program(vertex_shader=vert, fragment_shader=load_glsl(
@@ -214,9 +281,7 @@ class SceneRenderer:
             c = self.world_points.mean(axis=0)
             self.world_points = c + 1.15 * (self.world_points - c)
         bound_margin = 1.15 if options.animation is not None else 1.0
-        # geometry: (vbo, ibo, instance buffer, instance count, is_leaf, asset index)
-        self.meshes = []
-        self.mesh_sources: dict[int, tuple] = {}   # mesh index -> (asset, mesh, uvs): to re-write the AO
+        self.meshes: list[MeshDraw] = []
         self.instance_data = []   # per asset: (matrices N x 4 x 4, object-space sphere centre, radius)
         self.visible_buffers = []  # per asset: instance buffer the culled colour pass fills each frame
         self.drawn_instances = 0
@@ -236,15 +301,15 @@ class SceneRenderer:
                                       (asset.leaves, True, options.draw_leaves)):
                 if mesh.triangle_count == 0 or not on:
                     continue
+                if mesh.tangents is None:   # OBJ imports carry no tangents: derive them (the cached asset stays)
+                    mesh = replace(mesh, tangents=compute_tangents(mesh))
                 uvs = mesh.uvs.copy()
                 if options.flip_v and is_leaf:
                     uvs[:, 1] = 1.0 - uvs[:, 1]
                 ao_front, ao_back = self._ao(asset, textures, is_leaf, mesh.vertex_count)
-                vbo = self._keep(ctx.buffer(np.hstack([mesh.positions, mesh.normals, uvs, ao_front, ao_back])
-                                            .astype(np.float32).tobytes()))
+                vbo = self._keep(ctx.buffer(_vertex_bytes(mesh.positions, mesh.normals, uvs, ao_front, ao_back)))
                 ibo = self._keep(ctx.buffer(mesh.indices.astype(np.uint32).tobytes()))
-                self.meshes.append((vbo, ibo, inst, len(asset.instances), is_leaf, a_index))
-                self.mesh_sources[len(self.meshes) - 1] = (asset, mesh, uvs)
+                self.meshes.append(MeshDraw(vbo, ibo, inst, len(asset.instances), is_leaf, a_index, asset, mesh, uvs))
                 if self.thesis or not is_leaf:   # the bark shader and the thesis leaf shader read tangents
                     self.tangent_buffers[len(self.meshes) - 1] = self._keep(ctx.buffer(
                         np.asarray(mesh.tangents, np.float32).tobytes()))
@@ -252,7 +317,7 @@ class SceneRenderer:
                     anim = self.animations[a_index]
                     attrs = self._keep(ctx.buffer(anim.attributes(mesh, is_leaf).tobytes()))
                     out = self._keep(ctx.buffer(reserve=mesh.vertex_count * 10 * 4))
-                    self.animated[len(self.meshes) - 1] = (anim, attrs, out, mesh.vertex_count)
+                    self.animated[len(self.meshes) - 1] = AnimatedMesh(anim, attrs, out, mesh.vertex_count)
 
     def _thesis_setup(self, textures: LeafTextureSet) -> None:
         """Material uniforms and the extra textures of ``leaf_hl2.frag.glsl`` on units 8-15."""
@@ -262,10 +327,6 @@ class SceneRenderer:
         from scenes.leaf_material import leaf_material
 
         opt = self.options
-        if opt.translucency_model not in leaf_shading.TRANSLUCENCY_MODELS:
-            raise CanopyError(f"translucency_model '{opt.translucency_model}': use 'hl2' or 'lambertian'")
-        if opt.hl2_mode not in ("510nm", "rgb"):
-            raise CanopyError(f"hl2_mode '{opt.hl2_mode}': use '510nm' or 'rgb'")
         mat = opt.leaf_material
         if mat is None:
             mat = self.scene.leaf_material()
@@ -298,25 +359,21 @@ class SceneRenderer:
     def _hl2_material(self):
         """The leaf material of the HL2 bake: sigma_a and sigma_s scaled by ``hl2_sigma_scale`` (the bake
         is cached by content, :func:`realtime.leaf_shading.hl2_maps`)."""
-        from dataclasses import replace as _replace
-
         k = float(self.params.hl2_sigma_scale)
         m = self.material
         if k == 1.0:
             return m
-        return _replace(m, sigma_a_510=m.sigma_a_510 * k, sigma_s_510=m.sigma_s_510 * k,
+        return replace(m, sigma_a_510=m.sigma_a_510 * k, sigma_s_510=m.sigma_s_510 * k,
                         sigma_a_rgb=tuple(x * k for x in m.sigma_a_rgb), sigma_s_rgb=tuple(x * k for x in m.sigma_s_rgb))
 
     def _shadow_settings(self) -> ShadowSettings:
         """``options.shadows`` (default :class:`ShadowSettings`), with the bias and the filter radius of
         ``options.params`` when that is given."""
-        from dataclasses import replace as _replace
-
         base = self.options.shadows or ShadowSettings()
         if self.options.params is None:
             return base
         p = self.params
-        return _replace(base, bias_constant=p.shadow_bias_constant, bias_slope=p.shadow_bias_slope,
+        return replace(base, bias_constant=p.shadow_bias_constant, bias_slope=p.shadow_bias_slope,
                         poisson_radius=p.shadow_filter_radius)
 
     def param_uniforms(self) -> dict:
@@ -343,10 +400,9 @@ class SceneRenderer:
         self.options.params = params
         self.shadow.settings = self._shadow_settings().validate()
         if "ao" in changed and self.options.ao:
-            for k, (asset, mesh, uvs) in self.mesh_sources.items():
-                vbo, _, _, _, is_leaf, _ = self.meshes[k]
-                ao_front, ao_back = self._ao(asset, self.textures, is_leaf, mesh.vertex_count)
-                vbo.write(np.hstack([mesh.positions, mesh.normals, uvs, ao_front, ao_back]).astype(np.float32).tobytes())
+            for d in self.meshes:
+                ao_front, ao_back = self._ao(d.asset, self.textures, d.is_leaf, d.mesh.vertex_count)
+                d.vbo.write(_vertex_bytes(d.mesh.positions, d.mesh.normals, d.uvs, ao_front, ao_back))
         if "hl2" in changed and self.thesis:
             from realtime import leaf_shading
 
@@ -382,27 +438,25 @@ class SceneRenderer:
 
     def vao(self, prog, k: int, *, culled: bool = False):
         key = (prog.glo, k, culled)
-        vbo, ibo, inst, _, is_leaf, a_index = self.meshes[k]
+        d = self.meshes[k]
         if key not in self._vaos:
-            if culled:
-                inst = self.visible_buffers[a_index]
-            static = (vbo, "3f 3f 2f 3f 3f", "in_position", "in_normal", "in_uv", "in_ao_front", "in_ao_back")
-            content = [static, (inst, "16f/i", "in_model")]
+            inst = self.visible_buffers[d.asset_index] if culled else d.instances
+            content = [(d.vbo, *_vertex_format()), (inst, "16f/i", "in_model")]
             if k in self.tangent_buffers and k not in self.animated:
                 content.append((self.tangent_buffers[k], "4f", "in_tangent"))
             if k in self.animated:
-                _, attrs, out, _ = self.animated[k]
+                a = self.animated[k]
                 if self.per_pass:
-                    content.append((attrs, "4f 1f 4f", "in_tangent", "in_branch", "in_weights"))
+                    content.append((a.attributes, "4f 1f 4f", "in_tangent", "in_branch", "in_weights"))
                 else:  # positions and normals (and tangents) from this frame's transform feedback
-                    moved = (out, "3f 3f 4f", "in_position", "in_normal", "in_tangent") if self.thesis or not is_leaf \
-                        else (out, "3f 3f 16x", "in_position", "in_normal")
-                    content = [moved,
-                               (vbo, "24x 2f 3f 3f", "in_uv", "in_ao_front", "in_ao_back"), (inst, "16f/i", "in_model")]
-            self._vaos[key] = self._keep(self.ctx.vertex_array(prog, content, ibo, skip_errors=True))
+                    moved = (a.output, "3f 3f 4f", "in_position", "in_normal", "in_tangent") \
+                        if self.thesis or not d.is_leaf else (a.output, "3f 3f 16x", "in_position", "in_normal")
+                    content = [moved, (d.vbo, *_vertex_format("in_uv", "in_ao_front", "in_ao_back")),
+                               (inst, "16f/i", "in_model")]
+            self._vaos[key] = self._keep(self.ctx.vertex_array(prog, content, d.ibo, skip_errors=True))
         vao = self._vaos[key]
         if self.per_pass and k in self.animated:
-            self.animated[k][0].bind(prog, leaves=is_leaf, time=self.time)
+            self.animated[k].animation.bind(prog, leaves=d.is_leaf, time=self.time)
         return vao
 
     def set_animation(self, params) -> None:
@@ -419,23 +473,22 @@ class SceneRenderer:
         self.time = float(seconds)
         if self.per_pass or not self.animated:
             return
-        for k, (anim, attrs, out, n) in self.animated.items():
-            vbo, _, _, _, is_leaf, _ = self.meshes[k]
-            fb = anim.feedback()
+        for k, a in self.animated.items():
+            d = self.meshes[k]
+            fb = a.animation.feedback()
             key = ("feedback", k)
             if key not in self._vaos:
-                mesh_uv = (vbo, "12x 12x 2f 24x", "in_uv")
                 self._vaos[key] = self._keep(self.ctx.vertex_array(fb.program, [
-                    (vbo, "3f 3f 32x", "in_position", "in_normal"), mesh_uv,
-                    (attrs, "4f 1f 4f", "in_tangent", "in_branch", "in_weights")], skip_errors=True))
-            anim.bind(fb.program, leaves=is_leaf, time=self.time)
-            fb._fbo.use()
-            self._vaos[key].transform(out, mode=moderngl.POINTS, vertices=n)
+                    (d.vbo, *_vertex_format("in_position", "in_normal")), (d.vbo, *_vertex_format("in_uv")),
+                    (a.attributes, "4f 1f 4f", "in_tangent", "in_branch", "in_weights")], skip_errors=True))
+            a.animation.bind(fb.program, leaves=d.is_leaf, time=self.time)
+            fb.use_target()
+            self._vaos[key].transform(a.output, mode=moderngl.POINTS, vertices=a.vertex_count)
 
     def draw_calls(self):
         """``(make_vao(program), instances, is_leaf)`` for every mesh, as the shadow pass takes them."""
-        return [((lambda prog, k=k: self.vao(prog, k)), n, is_leaf)
-                for k, (_, _, _, n, is_leaf, _) in enumerate(self.meshes)]
+        return [((lambda prog, k=k: self.vao(prog, k)), d.instance_count, d.is_leaf)
+                for k, d in enumerate(self.meshes)]
 
     def near_far(self, camera) -> tuple[float, float]:
         return _near_far(self._corners, np.asarray(camera.position, dtype=np.float64))
@@ -525,12 +578,12 @@ class SceneRenderer:
                 if len(idx) and len(idx) < len(matrices):
                     self.visible_buffers[a_index].write(
                         np.ascontiguousarray(matrices[idx].transpose(0, 2, 1)).astype(np.float32).tobytes())
-        for k, (_, _, _, n, is_leaf, a_index) in enumerate(self.meshes):
-            prog = self.leaf_prog if is_leaf else self.bark_prog
-            count = visible.get(a_index, n)
+        for k, d in enumerate(self.meshes):
+            prog = self.leaf_prog if d.is_leaf else self.bark_prog
+            count = visible.get(d.asset_index, d.instance_count)
             if count == 0:
                 continue
-            self.vao(prog, k, culled=count < n).render(moderngl.TRIANGLES, instances=count)
+            self.vao(prog, k, culled=count < d.instance_count).render(moderngl.TRIANGLES, instances=count)
         self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data))
 
     def release(self) -> None:
@@ -548,11 +601,9 @@ def render_scene(scene: Scene, *, camera: str | None = None, textures: LeafTextu
     """Render ``scene`` from ``camera``; returns H x W x 4 float32 (linear RGB radiance W m^-2 sr^-1,
     coverage alpha: 1 where geometry covers the pixel, 0 where the sky shows). Row 0 is the top.
     ``textures`` / ``bark_textures`` replace the scene's leaf / bark texture sets."""
-    options = options or RenderOptions()
+    options = (options or RenderOptions()).validate()
     cam = scene.camera(camera)
     s = int(options.supersample)
-    if s < 1:
-        raise CanopyError(f"supersample = {s}: must be >= 1")
     width, height = cam.width * s, cam.height * s
     if max(width, height) > MAX_FRAMEBUFFER:
         raise CanopyError(f"{width}x{height} exceeds the {MAX_FRAMEBUFFER} framebuffer limit; lower supersample "

@@ -7,7 +7,8 @@
 #include "cook_torrance.glsl"
 #include "hl2.glsl"
 #include "shadow.glsl"
-#include "ambient.glsl"
+#include "leaf_lambert.glsl"
+#include "tangent_frame.glsl"
 
 uniform sampler2D u_albedo;             // front RGB reflectance, A = leaf mask (unit 0)
 uniform sampler2D u_translucency;       // front RGB transmittance (unit 1)
@@ -51,9 +52,8 @@ void main()
     vec3 V = normalize(u_camera_pos - v_world);
     bool front = dot(N, V) >= 0.0;               // the same view-side test as the Lambert shader
     vec3 Ns = front ? N : -N;                    // geometric normal of the viewed side
-    // tangent frame (Gram-Schmidt), bitangent B = w cross(N, T) (scenes/mesh.py)
-    vec3 T = normalize(v_tangent.xyz - N * dot(N, v_tangent.xyz));
-    vec3 B = (v_tangent.w < 0.0 ? -1.0 : 1.0) * cross(N, T);
+    vec3 T, B;
+    tangent_frame(N, v_tangent, T, B);
 
     vec3 R = front ? albedo.rgb : texture(u_back_albedo, v_uv).rgb;
     vec3 Tr = u_translucency_enabled != 0 ? u_translucency_scale * (front ? texture(u_translucency, v_uv).rgb
@@ -66,12 +66,12 @@ void main()
     float c = dot(Ns, l);
     vec3 direct = vec3(0.0);
     if (c > 0.0) {                               // sun on the viewed side: reflection
-        direct = R * INV_PI * E * max(dot(n, l), 0.0);
+        direct = lambert_reflected(R, dot(n, l), E);
         if (front)
             direct += E * cook_torrance_radiance(n, V, l, u_roughness, u_ior);
     } else if (u_translucency_enabled != 0) {    // sun on the other side: transmission
         if (u_translucency_model == 1) {
-            direct = Tr * INV_PI * E * (-c);
+            direct = lambert_transmitted(Tr, c, E);
         } else {
             vec3 NL = -Ns;                       // tangent space of the lit side: (T, B, its normal)
             vec3 lts = vec3(dot(l, T), dot(l, B), dot(l, NL));
@@ -80,7 +80,7 @@ void main()
             direct = u_translucency_scale * E * max(lts.z, 0.0) * coeff;
         }
     }
-    vec3 E_view = ambient_irradiance(Ns, front ? v_ao_front : v_ao_back, u_sun_irradiance);
-    vec3 E_back = ambient_irradiance(-Ns, front ? v_ao_back : v_ao_front, u_sun_irradiance);
-    frag_color = vec4(direct + INV_PI * (R * E_view + Tr * E_back), 1.0);
+    vec3 E_view, E_back;
+    leaf_sky_irradiance(Ns, front, v_ao_front, v_ao_back, u_sun_irradiance, E_view, E_back);
+    frag_color = vec4(direct + leaf_sky_radiance(R, Tr, E_view, E_back), 1.0);
 }

@@ -1,8 +1,8 @@
-// The foundation's leaf shader: alpha test, then Lambert front + Lambertian translucency back.
+// The Lambertian leaf shader (RenderOptions.leaf_shader = "lambert"): alpha test, then Lambert front +
+// Lambertian translucency back (Kusternig 2009, section 3.3).
 // Output: linear HDR radiance (W m^-2 sr^-1) and alpha = 1 where a leaf covers the pixel.
 #include "leaf_lambert.glsl"
 #include "shadow.glsl"
-#include "ambient.glsl"
 
 uniform sampler2D u_albedo;        // RGB diffuse reflectance, A = leaf mask
 uniform sampler2D u_translucency;  // RGB diffuse transmittance
@@ -38,7 +38,7 @@ void main()
     vec3 T = u_translucency_enabled != 0 ? u_translucency_scale * texture(u_translucency, v_uv).rgb : vec3(0.0);
     vec3 E_sun = u_sun_irradiance * sun_visibility(v_world, n, u_sun_dir);
     // sky light through the canopy: the AO of each side scales that side's sky irradiance (Fig. 3.1)
-    vec3 E_view = ambient_irradiance(n_view, front ? v_ao_front : v_ao_back, u_sun_irradiance);
-    vec3 E_back = ambient_irradiance(-n_view, front ? v_ao_back : v_ao_front, u_sun_irradiance);
+    vec3 E_view, E_back;
+    leaf_sky_irradiance(n_view, front, v_ao_front, v_ao_back, u_sun_irradiance, E_view, E_back);
     frag_color = vec4(leaf_lambert_radiance(albedo.rgb, T, n_view, u_sun_dir, E_sun, E_view, E_back), 1.0);
 }

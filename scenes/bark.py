@@ -57,7 +57,7 @@ import numpy as np
 from scenes.atomic import write_text
 from scenes.errors import CanopyError
 from scenes.imageio import read_exr, read_image, write_exr, write_png
-from scenes.textures import _check_finite, _noise, _smoothstep, _voronoi_edges, normals_from_height
+from scenes.procedural import check_finite, noise, normals_from_height, smoothstep, voronoi_edges
 
 __all__ = ["BarkTextureSet", "generate_bark_textures", "load_bark_textures", "save_bark_textures",
            "bark_textures_for", "with_mean_albedo", "BARK_SPECIES", "BARK_GENERATOR_VERSION"]
@@ -113,7 +113,7 @@ class BarkTextureSet:
             value = np.asarray(getattr(self, key))
             if value.shape != shape:
                 raise CanopyError(f"{where}: {name(key)} has shape {value.shape}, expected {shape} (all maps one size)")
-            _check_finite(value, f"{where}: {name(key)}")
+            check_finite(value, f"{where}: {name(key)}")
         if h < 1 or w < 1:
             raise CanopyError(f"{where}: empty bark maps")
         if self.albedo.min() < 0 or self.albedo.max() > 1:
@@ -156,43 +156,43 @@ def _oak(n: int, rng: np.random.Generator, tile: float):
     # plates: a periodic Voronoi of vertically elongated cells in warped coordinates
     nu, nv = 9, 3
     cell = (tile / nu, tile / nv)
-    wu = _noise(rng, (n, n), 14.0 / texel, 6.0 / texel) * 0.18 * cell[0]
-    wv = _noise(rng, (n, n), 10.0 / texel, 10.0 / texel) * 0.08 * cell[1]
-    edge, ident = _voronoi_edges(uu + wu, vv + wv, cell, rng, count=(nu, nv), metric=(1.0, nv / nu), jitter=0.8)
-    furrow = 4.5 * (1.0 + 0.25 * _noise(rng, (n, n), 8.0 / texel, 8.0 / texel))   # half-width in mm
-    plate = _smoothstep(0.0, 1.0, edge / furrow) ** 0.8
+    wu = noise(rng, (n, n), 14.0 / texel, 6.0 / texel) * 0.18 * cell[0]
+    wv = noise(rng, (n, n), 10.0 / texel, 10.0 / texel) * 0.08 * cell[1]
+    edge, ident = voronoi_edges(uu + wu, vv + wv, cell, rng, count=(nu, nv), metric=(1.0, nv / nu), jitter=0.8)
+    furrow = 4.5 * (1.0 + 0.25 * noise(rng, (n, n), 8.0 / texel, 8.0 / texel))   # half-width in mm
+    plate = smoothstep(0.0, 1.0, edge / furrow) ** 0.8
     plate_top = 0.85 + 0.15 * rng.random(nu * nv)[ident]
     # secondary splits along the ridges: a finer periodic Voronoi, shallower
-    edge2, _ = _voronoi_edges(uu + 0.6 * wu, vv + 0.6 * wv, (tile / 18, tile / 6), rng, count=(18, 6),
+    edge2, _ = voronoi_edges(uu + 0.6 * wu, vv + 0.6 * wv, (tile / 18, tile / 6), rng, count=(18, 6),
                               metric=(1.0, 6 / 18), jitter=0.8)
     split = 1.0 - 0.35 * np.exp(-0.5 * (edge2 / 1.2) ** 2)
-    fibres = _noise(rng, (n, n), 7.0 / texel, max(0.6 / texel, 0.6))
-    rough = _noise(rng, (n, n), max(0.4 / texel, 0.6), max(0.4 / texel, 0.6))
+    fibres = noise(rng, (n, n), 7.0 / texel, max(0.6 / texel, 0.6))
+    rough = noise(rng, (n, n), max(0.4 / texel, 0.6), max(0.4 / texel, 0.6))
     raw = plate * plate_top * split + 0.045 * fibres * (0.4 + plate) + 0.02 * rough
     height = (raw - raw.min()) / (raw.max() - raw.min())
     # colour: grey-brown weathered ridges, darker reddish-brown furrows, lichen patches on the ridges
-    patch = _noise(rng, (n, n), 12.0 / texel, 12.0 / texel)
-    mottle = _noise(rng, (n, n), 2.5 / texel, 2.5 / texel)
+    patch = noise(rng, (n, n), 12.0 / texel, 12.0 / texel)
+    mottle = noise(rng, (n, n), 2.5 / texel, 2.5 / texel)
     ridge_c = np.array([0.135, 0.118, 0.098]) * (1.0 + 0.12 * mottle[..., None] + 0.05 * fibres[..., None])
     furrow_c = np.array([0.060, 0.040, 0.028]) * (1.0 + 0.10 * mottle[..., None])
-    t = _smoothstep(0.25, 0.75, height)[..., None]
+    t = smoothstep(0.25, 0.75, height)[..., None]
     albedo = furrow_c * (1 - t) + ridge_c * t
-    lichen = (_smoothstep(0.6, 1.4, patch) * _smoothstep(0.55, 0.8, height))[..., None]
+    lichen = (smoothstep(0.6, 1.4, patch) * smoothstep(0.55, 0.8, height))[..., None]
     albedo = albedo * (1 - 0.6 * lichen) + np.array([0.21, 0.22, 0.16]) * 0.6 * lichen
     return albedo, height
 
 
 def _beech(n: int, rng: np.random.Generator, tile: float):
     texel = tile / n
-    broad = _noise(rng, (n, n), 20.0 / texel, 20.0 / texel)
-    wrinkles = _noise(rng, (n, n), max(0.5 / texel, 0.6), 6.0 / texel)   # fine horizontal folds
-    band = _smoothstep(-0.2, 1.2, _noise(rng, (n, n), 10.0 / texel, 25.0 / texel))
-    rough = _noise(rng, (n, n), max(0.3 / texel, 0.6), max(0.3 / texel, 0.6))
+    broad = noise(rng, (n, n), 20.0 / texel, 20.0 / texel)
+    wrinkles = noise(rng, (n, n), max(0.5 / texel, 0.6), 6.0 / texel)   # fine horizontal folds
+    band = smoothstep(-0.2, 1.2, noise(rng, (n, n), 10.0 / texel, 25.0 / texel))
+    rough = noise(rng, (n, n), max(0.3 / texel, 0.6), max(0.3 / texel, 0.6))
     raw = 0.5 * broad + 0.35 * wrinkles * band + 0.08 * rough
     height = (raw - raw.min()) / (raw.max() - raw.min())
-    mottle = _noise(rng, (n, n), 6.0 / texel, 9.0 / texel)
-    spots = _smoothstep(2.0, 2.8, _noise(rng, (n, n), max(0.4 / texel, 0.6), 1.5 / texel))  # lenticels
-    algae = _smoothstep(0.3, 1.5, _noise(rng, (n, n), 15.0 / texel, 30.0 / texel))
+    mottle = noise(rng, (n, n), 6.0 / texel, 9.0 / texel)
+    spots = smoothstep(2.0, 2.8, noise(rng, (n, n), max(0.4 / texel, 0.6), 1.5 / texel))  # lenticels
+    algae = smoothstep(0.3, 1.5, noise(rng, (n, n), 15.0 / texel, 30.0 / texel))
     grey = np.array([0.29, 0.285, 0.265]) * (1.0 + 0.10 * mottle[..., None] + 0.04 * rough[..., None])
     albedo = grey * (1 - 0.45 * spots[..., None])
     albedo = albedo * (1 - 0.4 * algae[..., None]) + np.array([0.20, 0.24, 0.16]) * 0.4 * algae[..., None]
@@ -253,7 +253,7 @@ def load_bark_textures(directory: str | Path, *, depth_mm: float | None = None,
         if path is None:
             raise CanopyError(f"{directory / names[0]}: missing bark texture '{key}'; add it")
         img = read_exr(path, channels=("Y",))[..., 0] if key == "height" else read_image(path)
-        _check_finite(img, str(path))
+        check_finite(img, str(path))
         if key != "height":
             if img.shape[-1] < 3:
                 raise CanopyError(f"{path}: {img.shape[-1]} channel(s); the bark {key} map needs RGB")

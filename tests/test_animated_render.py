@@ -49,7 +49,8 @@ def test_feedback_buffer_equals_numpy(scene):
     r = SceneRenderer(scene, textures=TEX, options=opts())
     try:
         r.set_time(2.0)
-        (k, (anim, _, out, n)), = [(k, v) for k, v in r.animated.items() if not r.meshes[k][4]]
+        (a,) = [v for k, v in r.animated.items() if not r.meshes[k].is_leaf]
+        anim, out, n = a.animation, a.output, a.vertex_count
         gpu = np.frombuffer(out.read(), np.float32).reshape(n, 10)[:, :3]
         mesh = r.assets[0].branches
         ref, _, _ = animate(mesh, anim.data, anim.motion, anim.params.at(2.0), leaves=False)

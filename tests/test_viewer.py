@@ -126,7 +126,7 @@ v.settings.bloom = False
 v.settings.key = 0.3
 for _ in range(2):
     v.frame(1 / 60); wnd.swap_buffers()
-v._build_pipeline(force=True)   # what a forward-pass option (AO, shading) does: the shadow settings survive
+v.build_pipeline(force=True)   # what a forward-pass option (AO, shading) does: the shadow settings survive
 rebuilt = v.pipeline.renderer.shadow.settings.size
 wnd.size = (400, 300)           # a window resize rebuilds the pipeline at the new size
 for _ in range(3):
@@ -136,7 +136,7 @@ print(json.dumps({"rebuilt": rebuilt, "resized": [v.pipeline.width, v.pipeline.h
                   "filter": new.settings.filter, "bias": new.settings.bias_slope,
                   "options": v.render_options.shadows.size, "frames": v.frames,
                   "history": len(v.history.cpu()), "passes": sorted(v.history.gpu_ms),
-                  "animation": v.animation is not None, "reason": v.animation_reason}))
+                  "animation": v.animation is not None}))
 """
 
 
@@ -154,7 +154,7 @@ def test_live_edits_recreate_the_shadow_pass(xvfb_display, tmp_path):
         available = True
     except ImportError:
         available = False
-    assert out["animation"] == available, out["reason"]
+    assert out["animation"] == available
 
 
 def test_no_display_is_a_one_line_error(tmp_path):

@@ -102,6 +102,10 @@ class FeedbackAnimator:
                                                     "in_tangent", "in_uv", "in_branch", "in_weights")])
         return vbo, out, vao
 
+    def use_target(self) -> None:
+        """Bind the 1 x 1 framebuffer a transform-feedback draw needs (see the constructor)."""
+        self._fbo.use()
+
     def _prepare(self, params: AnimationParams, leaves: bool) -> None:
         set_uniforms(self.program, params, self.motion)
         if "u_leaf_pass" in self.program:

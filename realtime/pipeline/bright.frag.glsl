@@ -1,5 +1,7 @@
 // Bloom source (thesis section 6.3.4): the scene's colour where its luminance, relative to the
 // adapted average, exceeds the cutoff; black elsewhere.
+#include "luminance.glsl"
+
 uniform sampler2D u_source;
 uniform sampler2D u_adapted;
 uniform float u_key;
@@ -11,6 +13,6 @@ out vec4 frag_color;
 void main()
 {
     vec3 c = texture(u_source, v_uv).rgb * (u_key / max(texelFetch(u_adapted, ivec2(0), 0).r, 1e-6));
-    float L = dot(c, vec3(0.2126, 0.7152, 0.0722));
+    float L = luminance(c);
     frag_color = vec4(L > u_cutoff ? c * (L - u_cutoff) / L : vec3(0.0), 1.0);
 }

@@ -2,6 +2,8 @@
 // then the modified Reinhard operator L_d = L (1 + L / L_white^2) / (1 + L) (Reinhard et al. 2002,
 // Eq. 4), saturation (C / L)^s * L_d, and a colour shift that tints the shadows (Fig. 6.6);
 // sRGB-encoded output.
+#include "luminance.glsl"
+
 uniform sampler2D u_hdr;
 uniform sampler2D u_bloom;
 uniform sampler2D u_shafts;
@@ -27,7 +29,7 @@ void main()
     float scale = u_key / max(texelFetch(u_adapted, ivec2(0), 0).r, 1e-6);
     vec3 c = texture(u_hdr, v_uv).rgb * scale + u_bloom_strength * texture(u_bloom, v_uv).rgb
            + u_shaft_color * texture(u_shafts, v_uv).r;
-    float L = max(dot(c, vec3(0.2126, 0.7152, 0.0722)), 1e-8);
+    float L = max(luminance(c), 1e-8);
     float Ld = L * (1.0 + L / (u_white * u_white)) / (1.0 + L);
     vec3 mapped = pow(max(c / L, vec3(0.0)), vec3(u_saturation)) * Ld;
     mapped += u_color_shift * (1.0 - clamp(Ld, 0.0, 1.0));

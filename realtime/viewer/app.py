@@ -5,8 +5,8 @@ Each frame renders the demo :class:`~realtime.pipeline.Pipeline` offscreen and d
 pipeline's :class:`~realtime.pipeline.PipelineSettings` (pass toggles and every post parameter), the
 shadow pass (filter, bias; a new size re-creates the renderer's :class:`~realtime.shadow.ShadowPass`),
 the sun (azimuth/elevation written to ``scene.sun.direction``), the forward pass's alpha cutoff and
-translucency, and, when :mod:`realtime.animation` provides ``AnimationParams``, the animation
-parameters (built generically from the dataclass's fields). A graph shows the last 200 frames: CPU
+translucency, and the :class:`realtime.animation.AnimationParams` the trees move with (the animation
+parameters, built generically from the dataclass's fields). A graph shows the last 200 frames: CPU
 frame time and each pass's GPU time (``Frame.timings_ms``).
 
 Controls (while the GUI does not hold the keyboard / mouse):
@@ -24,32 +24,21 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from realtime.camera_path import INTERPOLATIONS, CameraPath, CameraRecorder, _write_png_u8
-from realtime.viewer.fly import FlyCamera, sun_angles, sun_direction
-from realtime.viewer.gui import PIPELINE_RANGES, SHADOW_RANGES, FrameHistory, edit_dataclass
+from realtime.camera_path import CameraPath, CameraRecorder, _write_png_u8
+from realtime.viewer.fly import FlyCamera
+from realtime.viewer.gui import GUI_POS, GUI_SIZE, FrameHistory, draw_gui
 from scenes.errors import CanopyError
 
 __all__ = ["ViewerOptions", "Viewer", "run_viewer", "create_window", "format_stats", "GUI_POS", "GUI_SIZE", "WINDOW_BACKENDS", "GL_VERSION"]
 
-#: the GUI window's first position and size (pixels, top-left origin); the screenshot test looks there
-GUI_POS = (8, 8)
-GUI_SIZE = (380, 0)          # height 0: the window height minus the margins
 GL_VERSION = (4, 3)          # the pipeline's shaders are #version 430 core
 #: window backends tried and supported (pyglet: moderngl-window's default, pure Python, works under Xvfb)
 WINDOW_BACKENDS = ("pyglet", "glfw")
-
-_BLIT_FS = """
-uniform sampler2D u_image;
-in vec2 v_uv;
-out vec4 frag_color;
-void main() { frag_color = vec4(texture(u_image, v_uv).rgb, 1.0); }
-"""
-
 
 @dataclass
 class ViewerOptions:
@@ -79,17 +68,6 @@ class ViewerOptions:
     params_save_to: Path | None = None
 
 
-def _load_animation_params():
-    """``(AnimationParams class or None, reason)``; never fails (the animation package is optional)."""
-    try:
-        from realtime.animation import AnimationParams
-    except ImportError as exc:
-        return None, f"not available ({exc})"
-    except Exception as exc:   # a half-written package must not take the viewer down
-        return None, f"not available ({type(exc).__name__}: {exc})"
-    return AnimationParams, ""
-
-
 class Viewer:
     """One scene in one moderngl-window window. :meth:`frame` renders one frame (pipeline, blit, GUI)."""
 
@@ -97,6 +75,7 @@ class Viewer:
         import moderngl
         from imgui_bundle import imgui
 
+        from realtime.animation import AnimationParams
         from realtime.forward import RenderOptions
         from realtime.glsl import load_glsl
         from realtime.pipeline import PipelineSettings
@@ -113,8 +92,7 @@ class Viewer:
         self.params = load_params(options.params) if options.params is not None else ShadingParams()
         self.render_options = RenderOptions(supersample=1, shadows=ShadowSettings(size=options.shadow_size).validate(),
                                             params=self.params)
-        if hasattr(self.render_options, "ao"):
-            self.render_options.ao = bool(options.ao)
+        self.render_options.ao = bool(options.ao)
         self.textures = texture_set_for(scene.leaf_textures, scene.base_dir)
         self.pipeline = None
         self._pipeline_size = None
@@ -135,14 +113,14 @@ class Viewer:
         self.show_gui = True
         self.gui_rect = None
 
-        self.blit_prog = ctx_prog = self.ctx.program(vertex_shader=load_glsl(Path(__file__).parents[1] /
-                                                                             "fullscreen.vert.glsl"),
-                                                     fragment_shader="#version 430 core\n" + _BLIT_FS)
+        self.blit_prog = ctx_prog = self.ctx.program(
+            vertex_shader=load_glsl(Path(__file__).parents[1] / "fullscreen.vert.glsl"),
+            fragment_shader=load_glsl(Path(__file__).parent / "blit.frag.glsl"))
         ctx_prog["u_image"].value = 0
         self.blit_vao = self.ctx.vertex_array(ctx_prog, [])
         self._moderngl = moderngl
 
-        self._build_pipeline()
+        self.build_pipeline()
         pts = self.pipeline.renderer.world_points
         self.extent = float(np.max(np.ptp(pts, axis=0))) if len(pts) else 1.0
         self.fly = FlyCamera.from_camera(scene.camera(options.camera), speed=max(0.25 * self.extent, 0.02))
@@ -158,15 +136,8 @@ class Viewer:
         self.play_time = 0.0
         self.status = ""
 
-        self.animation_cls, self.animation_reason = _load_animation_params()
-        self.animation = None
-        if self.animation_cls is not None:
-            try:
-                self.animation = self.animation_cls()
-            except Exception as exc:
-                self.animation_cls, self.animation_reason = None, f"not available ({exc})"
-        if self.animation is not None and hasattr(self.render_options, "animation"):
-            self.render_options.animation = self.animation  # the trees move; the GUI edits these live
+        self.animation = AnimationParams()
+        self.render_options.animation = self.animation  # the trees move; the GUI edits these live
         self.animate_time = True
 
         self.history = FrameHistory()
@@ -193,7 +164,16 @@ class Viewer:
         s = self.render_scale
         return max(int(round(w * s)), 16), max(int(round(h * s)), 16)
 
-    def _build_pipeline(self, *, force: bool = False) -> None:
+    @property
+    def pipeline_size(self) -> tuple[int, int]:
+        """(width, height) the current pipeline renders at."""
+        return self._pipeline_size
+
+    def request_resize(self, size) -> None:
+        """Rebuild the pipeline at the next frame (window ``size`` x the render scale)."""
+        self._pending_size = tuple(size)
+
+    def build_pipeline(self, *, force: bool = False) -> None:
         from realtime.pipeline import Pipeline
 
         size = self._render_size()
@@ -248,7 +228,7 @@ class Viewer:
     # -- events -----------------------------------------------------------------------------------
     def on_resize(self, width: int, height: int) -> None:
         self.gui_renderer.resize(width, height)
-        self._pending_size = (width, height)
+        self.request_resize((width, height))
 
     def on_key_event(self, key, action, modifiers) -> None:
         self.gui_renderer.key_event(key, action, modifiers)
@@ -342,13 +322,11 @@ class Viewer:
         self._last_frame_start = now
         if self._pending_size is not None:
             self._pending_size = None
-            self._build_pipeline()
+            self.build_pipeline()
         self._update_camera(dt)
-        if self.animation is not None:
-            if self.animate_time and hasattr(self.animation, "time"):
-                self.animation.time = float(self.animation.time) + dt
-            if hasattr(self.pipeline, "animation"):
-                self.pipeline.animation = self.animation
+        if self.animate_time:
+            self.animation.time = float(self.animation.time) + dt
+        self.pipeline.animation = self.animation
         result = self.pipeline.render(self.current_camera(), dt=max(dt, 1e-4))
         self.history.add(frame_ms, result.timings_ms)
 
@@ -362,7 +340,7 @@ class Viewer:
         self.io.delta_time = max(float(dt), 1e-4)
         imgui.new_frame()
         if self.show_gui:
-            self._draw_gui(imgui)
+            draw_gui(self, imgui)
         imgui.render()
         self.gui_renderer.render(imgui.get_draw_data())
         self.time += dt
@@ -384,245 +362,6 @@ class Viewer:
         if path.suffix.lower() != ".png":
             raise CanopyError(f"{path}: screenshots are PNG; name the file *.png")
         return _write_png_u8(path, self.screenshot())
-
-    # -- GUI --------------------------------------------------------------------------------------
-    def _draw_gui(self, imgui) -> None:
-        cond = imgui.Cond_.first_use_ever.value
-        height = GUI_SIZE[1] or max(self.wnd.height - 2 * GUI_POS[1], 100)
-        imgui.set_next_window_pos(imgui.ImVec2(*GUI_POS), cond)
-        imgui.set_next_window_size(imgui.ImVec2(GUI_SIZE[0], height), cond)
-        imgui.begin("Canopy viewer")
-        pos, size = imgui.get_window_pos(), imgui.get_window_size()
-        self.gui_rect = (float(pos.x), float(pos.y), float(size.x), float(size.y))
-        imgui.push_item_width(-170)
-        h = self.history
-        gpu = h.latest()
-        imgui.text(f"{self.scene.name}  {self._pipeline_size[0]}x{self._pipeline_size[1]}  "
-                   f"{1e3 / max(h.mean_cpu_ms(), 1e-3):.1f} fps")
-        imgui.text(f"frame {h.mean_cpu_ms():.1f} ms   GPU {sum(gpu.values()):.1f} ms")
-        if self.status:
-            imgui.text_wrapped(self.status)
-
-        if imgui.collapsing_header("Frame times", imgui.TreeNodeFlags_.default_open.value):
-            self._draw_graph(imgui)
-        if imgui.collapsing_header("Camera", imgui.TreeNodeFlags_.default_open.value):
-            self._draw_camera(imgui)
-        if imgui.collapsing_header("Camera path"):
-            self._draw_path(imgui)
-        if imgui.collapsing_header("Sun", imgui.TreeNodeFlags_.default_open.value):
-            self._draw_sun(imgui)
-        if imgui.collapsing_header("Passes", imgui.TreeNodeFlags_.default_open.value):
-            edit_dataclass(self.settings, only="bool", id_prefix="pass.")
-        if imgui.collapsing_header("Lighting and post", imgui.TreeNodeFlags_.default_open.value):
-            edit_dataclass(self.settings, only="value", ranges=PIPELINE_RANGES, id_prefix="post.")
-            if imgui.button("defaults##post"):
-                from realtime.pipeline import PipelineSettings
-
-                defaults = PipelineSettings()
-                for f in fields(defaults):
-                    setattr(self.settings, f.name, getattr(defaults, f.name))
-        if imgui.collapsing_header("Shadows", imgui.TreeNodeFlags_.default_open.value):
-            self._draw_shadows(imgui)
-        if imgui.collapsing_header("Forward pass"):
-            self._draw_forward(imgui)
-        if imgui.collapsing_header("Shading parameters"):
-            self._draw_params(imgui)
-        if imgui.collapsing_header("Animation"):
-            self._draw_animation(imgui)
-        imgui.pop_item_width()
-        imgui.end()
-
-    def _draw_graph(self, imgui) -> None:
-        h = self.history
-        cpu = h.cpu()
-        if not cpu.size:
-            return
-        implot = self.implot
-        if implot is None:
-            imgui.plot_lines("frame ms", cpu, graph_size=imgui.ImVec2(0, 80))
-            return
-        skip = 2 if cpu.size > 4 else 1 if cpu.size > 1 else 0     # the first frames compile shaders
-        steady = np.r_[cpu[skip:], h.gpu_total()[skip:]]
-        ymax = float(np.percentile(steady, 98)) * 1.25 + 1.0
-        if implot.begin_plot("##frametimes", imgui.ImVec2(-1, 200)):
-            implot.setup_axes("frame", "ms")
-            implot.setup_axes_limits(0, h.length, 0, ymax, implot.Cond_.always.value)
-            implot.setup_legend(implot.Location_.east.value, implot.LegendFlags_.outside.value)
-            implot.plot_line("frame", cpu)
-            implot.plot_line("GPU", h.gpu_total())
-            for name in h.gpu_ms:
-                implot.plot_line(name, h.gpu(name))
-            implot.end_plot()
-        latest = h.latest()
-        if latest:
-            imgui.text_wrapped("  ".join(f"{k} {v:.1f}" for k, v in latest.items()))
-
-    def _draw_camera(self, imgui) -> None:
-        fly = self.fly
-        p = fly.position
-        imgui.text(f"pos {p[0]:.2f} {p[1]:.2f} {p[2]:.2f}  yaw {fly.yaw_deg:.0f} pitch {fly.pitch_deg:.0f}")
-        hit, idx = imgui.combo("scene camera", self.camera_index, self.camera_names)
-        if hit:
-            self.camera_index = idx
-            fly.set_camera(self.scene.camera(self.camera_names[idx]))
-            self.playing = False
-        _, fly.fov_y_deg = imgui.slider_float("fov y (deg)", fly.fov_y_deg, 10.0, 120.0, "%.1f")
-        _, fly.speed = imgui.slider_float("speed (m/s)", fly.speed, 0.01 * self.extent + 1e-3, 5.0 * self.extent,
-                                          "%.3g", imgui.SliderFlags_.logarithmic.value)
-        _, fly.sensitivity = imgui.slider_float("look (deg/px)", fly.sensitivity, 0.02, 1.0, "%.2f")
-        hit, scale = imgui.slider_float("render scale", self.render_scale, 0.25, 1.0, "%.2f")
-        if hit:
-            self.render_scale = scale
-            self._pending_size = self.wnd.size
-        imgui.text_disabled("WASD/QE move, Shift fast, Ctrl slow, drag: look")
-
-    def _draw_path(self, imgui) -> None:
-        rec = self.recorder
-        path = rec.path
-        imgui.text(f"{len(path)} keys, {path.duration:.2f} s{'  [REC]' if rec.recording else ''}"
-                   f"{'  [PLAY]' if self.playing else ''}")
-        cam = self.fly.camera(*self._pipeline_size)
-        if imgui.button("stop rec (R)" if rec.recording else "record (R)"):
-            rec.toggle(cam)
-        imgui.same_line()
-        if imgui.button("add key (K)"):
-            rec.add_key(cam)
-        imgui.same_line()
-        if imgui.button("stop (P)" if self.playing else "play (P)"):
-            self.toggle_playback()
-        imgui.same_line()
-        if imgui.button("clear"):
-            rec.clear()
-            self.playing = False
-        _, rec.interval = imgui.slider_float("key interval (s)", rec.interval, 0.05, 5.0, "%.2f")
-        _, rec.manual_spacing = imgui.slider_float("manual spacing (s)", rec.manual_spacing, 0.1, 10.0, "%.1f")
-        if path.keys:
-            names = list(INTERPOLATIONS)
-            hit, i = imgui.combo("interpolation", names.index(path.interpolation), names)
-            if hit:
-                path.interpolation = names[i]
-            hit, t = imgui.slider_float("scrub (s)", self.play_time, 0.0, max(path.duration, 1e-3), "%.2f")
-            if hit:
-                self.play_time = t
-                self.fly.set_camera(path.sample(path.start + t))
-        _, self.path_file = imgui.input_text("file (.toml/.json)", self.path_file)
-        if imgui.button("save"):
-            try:
-                self.status = f"saved {path.save(self.path_file)}"
-            except CanopyError as exc:
-                self.status = str(exc)
-        imgui.same_line()
-        if imgui.button("load"):
-            try:
-                rec.path = CameraPath.load(self.path_file)
-                rec.clock = rec.path.end
-                self.status = f"loaded {len(rec.path)} keys"
-            except CanopyError as exc:
-                self.status = str(exc)
-        imgui.text_disabled("canopy path play SCENE FILE --out DIR --fps 30")
-
-    def _draw_sun(self, imgui) -> None:
-        az, el = sun_angles(self.scene.sun.direction)
-        hit_a, az = imgui.slider_float("azimuth (deg)", az, -180.0, 180.0, "%.1f")
-        hit_e, el = imgui.slider_float("elevation (deg)", el, -10.0, 90.0, "%.1f")
-        if hit_a or hit_e:
-            self.scene.sun.direction = sun_direction(az, el)
-        irr = [float(x) for x in self.scene.sun.irradiance]
-        hit, irr = imgui.slider_float3("irradiance", irr, 0.0, 10.0, "%.2f")
-        if hit:
-            self.scene.sun.irradiance = tuple(float(x) for x in irr)
-        sky = self.scene.sky
-        editable = [f.name for f in fields(sky) if f.name != "model"]
-        if editable:
-            imgui.text(f"sky: {sky.model}")
-            old = replace(sky)
-            changed = edit_dataclass(sky, skip=("model",), ranges={"turbidity": (1.7, 10.0), "scale": (0.01, 10.0, "log"),
-                                                                   "radiance": (0.0, 1.0)}, id_prefix="sky.")
-            if changed:
-                try:
-                    sky.validate()
-                except CanopyError as exc:
-                    for f in fields(sky):
-                        setattr(sky, f.name, getattr(old, f.name))
-                    self.status = str(exc)
-
-    def _draw_shadows(self, imgui) -> None:
-        from realtime.shadow import SHADOW_FILTERS, SHADOW_SIZES
-
-        s = self.pipeline.renderer.shadow.settings
-        names = list(SHADOW_FILTERS)
-        hit, i = imgui.combo("filter", names.index(s.filter), names)
-        if hit:
-            self.set_shadow_settings(filter=names[i])
-        sizes = [str(n) for n in SHADOW_SIZES]
-        hit, i = imgui.combo("map size", sizes.index(str(s.size)), sizes)
-        if hit:
-            self.set_shadow_settings(size=SHADOW_SIZES[i])
-        edited = replace(s)
-        changed = edit_dataclass(edited, skip=("size", "filter"), ranges=SHADOW_RANGES, id_prefix="shadow.")
-        if changed:
-            self.set_shadow_settings(**{k: getattr(edited, k) for k in changed})
-
-    def _draw_params(self, imgui) -> None:
-        """One slider per :data:`realtime.params.PARAMS` knob over its allowed range; a save button."""
-        from realtime.params import PARAMS
-
-        values = {}
-        for name, spec in PARAMS.items():
-            hit, v = imgui.slider_float(f"{name}##param.{name}", float(getattr(self.params, name)), spec.lo, spec.hi,
-                                        "%.3f")
-            if hit:
-                values[name] = float(v)
-        if values:
-            self.set_params(self.params.changed(**values))
-        if imgui.button("defaults##params"):
-            from realtime.params import ShadingParams
-
-            self.set_params(ShadingParams())
-        imgui.same_line()
-        if imgui.button("save parameters"):
-            try:
-                self.status = f"saved {self.save_params()}"
-            except (OSError, CanopyError) as exc:
-                self.status = f"could not save the parameters: {exc}"
-
-    def _draw_forward(self, imgui) -> None:
-        o = self.pipeline.renderer.options
-        _, o.alpha_cutoff = imgui.slider_float("alpha cutoff", float(o.alpha_cutoff), 0.05, 0.95, "%.2f")
-        _, o.translucency = imgui.checkbox("translucency", bool(o.translucency))
-        _, o.sky = imgui.checkbox("sky light", bool(o.sky))
-        # these are built into the renderer's buffers and programs: a change rebuilds the pipeline
-        rebuild = False
-        for name, label in (("ao", "ambient occlusion (bake)"), ("draw_branches", "branches"),
-                            ("draw_leaves", "leaves")):
-            if hasattr(o, name):
-                hit, value = imgui.checkbox(f"{label}##fwd.{name}", bool(getattr(o, name)))
-                if hit:
-                    setattr(o, name, value)
-                    rebuild = True
-        if hasattr(o, "shading"):
-            modes = ["full", "unshaded"]
-            hit, i = imgui.combo("shading", modes.index(o.shading) if o.shading in modes else 0, modes)
-            if hit:
-                o.shading = modes[i]
-                rebuild = True
-        if hasattr(o, "bark_shader"):   # a uniform of bark.frag.glsl: takes effect at the next frame
-            modes = ["parallax", "normal", "lambert"]
-            hit, i = imgui.combo("bark", modes.index(o.bark_shader) if o.bark_shader in modes else 0, modes)
-            if hit:
-                o.bark_shader = modes[i]
-        if rebuild:
-            self._build_pipeline(force=True)
-
-    def _draw_animation(self, imgui) -> None:
-        if self.animation is None:
-            imgui.text_wrapped(f"animation: {self.animation_reason or 'not available'}")
-            return
-        if hasattr(self.animation, "time"):
-            _, self.animate_time = imgui.checkbox("advance time", self.animate_time)
-        edit_dataclass(self.animation, ranges={"levels": (1, 4), "time": (0.0, 600.0)}, id_prefix="anim.")
-        if not hasattr(self.pipeline, "animation"):
-            imgui.text_disabled("(the pipeline does not animate yet)")
 
 
 class _GuiRenderer:
@@ -733,7 +472,7 @@ def run_viewer(options: ViewerOptions) -> dict:
             "gui_rect": viewer.gui_rect,
             "screenshot": str(options.screenshot) if options.screenshot is not None else None,
             "gl_renderer": wnd.ctx.info.get("GL_RENDERER"),
-            "animation": viewer.animation_cls is not None,
+            "animation": viewer.animation is not None,
             "path_keys": len(viewer.recorder.path),
             "camera": {"position": [round(float(x), 4) for x in viewer.fly.position],
                        "yaw_deg": round(viewer.fly.yaw_deg, 2), "pitch_deg": round(viewer.fly.pitch_deg, 2)},

@@ -1,4 +1,8 @@
-"""ImGui widgets of the viewer: a generic dataclass editor and the frame-time history.
+"""ImGui widgets of the viewer: its panels (:func:`draw_gui`), a generic dataclass editor and the frame-time history.
+
+:func:`draw_gui` draws the viewer's window of collapsible panels (frame times, camera, camera path,
+sun and sky, passes, post, shadows, forward pass, shading parameters, animation) over a live
+:class:`realtime.viewer.app.Viewer`, editing its objects in place.
 
 :func:`edit_dataclass` builds one widget per field from the field's *current value* (so it works for
 dataclasses written elsewhere, e.g. :class:`realtime.animation.AnimationParams`, whatever their
@@ -11,13 +15,20 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import fields, is_dataclass
+from dataclasses import fields, is_dataclass, replace
 
 import numpy as np
 
-__all__ = ["FrameHistory", "edit_dataclass", "field_kind", "default_range", "PIPELINE_RANGES", "SHADOW_RANGES",
+from realtime.camera_path import INTERPOLATIONS, CameraPath
+from realtime.viewer.fly import sun_angles, sun_direction
+from scenes.errors import CanopyError
+
+__all__ = ["draw_gui", "GUI_POS", "GUI_SIZE", "FrameHistory", "edit_dataclass", "field_kind", "default_range", "PIPELINE_RANGES", "SHADOW_RANGES",
            "HISTORY_LENGTH", "BOGUS_TIMER_MS"]
 
+#: the GUI window's first position and size (pixels, top-left origin); the screenshot test looks there
+GUI_POS = (8, 8)
+GUI_SIZE = (380, 0)          # height 0: the window height minus the margins
 HISTORY_LENGTH = 200
 #: GPU timer results at or above this are unavailable queries (llvmpipe answers 2^32 - 1 ns at first)
 BOGUS_TIMER_MS = 4000.0
@@ -140,3 +151,238 @@ class FrameHistory:
 
     def latest(self) -> dict[str, float]:
         return {n: float(s[-1]) for n, s in self.gpu_ms.items() if s}
+
+
+# ----------------------------------------------------------------------------------------------------
+# the viewer's panels
+
+
+def draw_gui(viewer, imgui) -> None:
+    """The viewer's ImGui window (call between ``imgui.new_frame()`` and ``imgui.render()``)."""
+    cond = imgui.Cond_.first_use_ever.value
+    height = GUI_SIZE[1] or max(viewer.wnd.height - 2 * GUI_POS[1], 100)
+    imgui.set_next_window_pos(imgui.ImVec2(*GUI_POS), cond)
+    imgui.set_next_window_size(imgui.ImVec2(GUI_SIZE[0], height), cond)
+    imgui.begin("Canopy viewer")
+    pos, size = imgui.get_window_pos(), imgui.get_window_size()
+    viewer.gui_rect = (float(pos.x), float(pos.y), float(size.x), float(size.y))
+    imgui.push_item_width(-170)
+    h = viewer.history
+    gpu = h.latest()
+    imgui.text(f"{viewer.scene.name}  {viewer.pipeline_size[0]}x{viewer.pipeline_size[1]}  "
+               f"{1e3 / max(h.mean_cpu_ms(), 1e-3):.1f} fps")
+    imgui.text(f"frame {h.mean_cpu_ms():.1f} ms   GPU {sum(gpu.values()):.1f} ms")
+    if viewer.status:
+        imgui.text_wrapped(viewer.status)
+
+    if imgui.collapsing_header("Frame times", imgui.TreeNodeFlags_.default_open.value):
+        _draw_graph(viewer, imgui)
+    if imgui.collapsing_header("Camera", imgui.TreeNodeFlags_.default_open.value):
+        _draw_camera(viewer, imgui)
+    if imgui.collapsing_header("Camera path"):
+        _draw_path(viewer, imgui)
+    if imgui.collapsing_header("Sun", imgui.TreeNodeFlags_.default_open.value):
+        _draw_sun(viewer, imgui)
+    if imgui.collapsing_header("Passes", imgui.TreeNodeFlags_.default_open.value):
+        edit_dataclass(viewer.settings, only="bool", id_prefix="pass.")
+    if imgui.collapsing_header("Lighting and post", imgui.TreeNodeFlags_.default_open.value):
+        edit_dataclass(viewer.settings, only="value", ranges=PIPELINE_RANGES, id_prefix="post.")
+        if imgui.button("defaults##post"):
+            from realtime.pipeline import PipelineSettings
+
+            defaults = PipelineSettings()
+            for f in fields(defaults):
+                setattr(viewer.settings, f.name, getattr(defaults, f.name))
+    if imgui.collapsing_header("Shadows", imgui.TreeNodeFlags_.default_open.value):
+        _draw_shadows(viewer, imgui)
+    if imgui.collapsing_header("Forward pass"):
+        _draw_forward(viewer, imgui)
+    if imgui.collapsing_header("Shading parameters"):
+        _draw_params(viewer, imgui)
+    if imgui.collapsing_header("Animation"):
+        _draw_animation(viewer, imgui)
+    imgui.pop_item_width()
+    imgui.end()
+
+def _draw_graph(viewer, imgui) -> None:
+    h = viewer.history
+    cpu = h.cpu()
+    if not cpu.size:
+        return
+    implot = viewer.implot
+    if implot is None:
+        imgui.plot_lines("frame ms", cpu, graph_size=imgui.ImVec2(0, 80))
+        return
+    skip = 2 if cpu.size > 4 else 1 if cpu.size > 1 else 0     # the first frames compile shaders
+    steady = np.r_[cpu[skip:], h.gpu_total()[skip:]]
+    ymax = float(np.percentile(steady, 98)) * 1.25 + 1.0
+    if implot.begin_plot("##frametimes", imgui.ImVec2(-1, 200)):
+        implot.setup_axes("frame", "ms")
+        implot.setup_axes_limits(0, h.length, 0, ymax, implot.Cond_.always.value)
+        implot.setup_legend(implot.Location_.east.value, implot.LegendFlags_.outside.value)
+        implot.plot_line("frame", cpu)
+        implot.plot_line("GPU", h.gpu_total())
+        for name in h.gpu_ms:
+            implot.plot_line(name, h.gpu(name))
+        implot.end_plot()
+    latest = h.latest()
+    if latest:
+        imgui.text_wrapped("  ".join(f"{k} {v:.1f}" for k, v in latest.items()))
+
+def _draw_camera(viewer, imgui) -> None:
+    fly = viewer.fly
+    p = fly.position
+    imgui.text(f"pos {p[0]:.2f} {p[1]:.2f} {p[2]:.2f}  yaw {fly.yaw_deg:.0f} pitch {fly.pitch_deg:.0f}")
+    hit, idx = imgui.combo("scene camera", viewer.camera_index, viewer.camera_names)
+    if hit:
+        viewer.camera_index = idx
+        fly.set_camera(viewer.scene.camera(viewer.camera_names[idx]))
+        viewer.playing = False
+    _, fly.fov_y_deg = imgui.slider_float("fov y (deg)", fly.fov_y_deg, 10.0, 120.0, "%.1f")
+    _, fly.speed = imgui.slider_float("speed (m/s)", fly.speed, 0.01 * viewer.extent + 1e-3, 5.0 * viewer.extent,
+                                      "%.3g", imgui.SliderFlags_.logarithmic.value)
+    _, fly.sensitivity = imgui.slider_float("look (deg/px)", fly.sensitivity, 0.02, 1.0, "%.2f")
+    hit, scale = imgui.slider_float("render scale", viewer.render_scale, 0.25, 1.0, "%.2f")
+    if hit:
+        viewer.render_scale = scale
+        viewer.request_resize(viewer.wnd.size)
+    imgui.text_disabled("WASD/QE move, Shift fast, Ctrl slow, drag: look")
+
+def _draw_path(viewer, imgui) -> None:
+    rec = viewer.recorder
+    path = rec.path
+    imgui.text(f"{len(path)} keys, {path.duration:.2f} s{'  [REC]' if rec.recording else ''}"
+               f"{'  [PLAY]' if viewer.playing else ''}")
+    cam = viewer.fly.camera(*viewer.pipeline_size)
+    if imgui.button("stop rec (R)" if rec.recording else "record (R)"):
+        rec.toggle(cam)
+    imgui.same_line()
+    if imgui.button("add key (K)"):
+        rec.add_key(cam)
+    imgui.same_line()
+    if imgui.button("stop (P)" if viewer.playing else "play (P)"):
+        viewer.toggle_playback()
+    imgui.same_line()
+    if imgui.button("clear"):
+        rec.clear()
+        viewer.playing = False
+    _, rec.interval = imgui.slider_float("key interval (s)", rec.interval, 0.05, 5.0, "%.2f")
+    _, rec.manual_spacing = imgui.slider_float("manual spacing (s)", rec.manual_spacing, 0.1, 10.0, "%.1f")
+    if path.keys:
+        names = list(INTERPOLATIONS)
+        hit, i = imgui.combo("interpolation", names.index(path.interpolation), names)
+        if hit:
+            path.interpolation = names[i]
+        hit, t = imgui.slider_float("scrub (s)", viewer.play_time, 0.0, max(path.duration, 1e-3), "%.2f")
+        if hit:
+            viewer.play_time = t
+            viewer.fly.set_camera(path.sample(path.start + t))
+    _, viewer.path_file = imgui.input_text("file (.toml/.json)", viewer.path_file)
+    if imgui.button("save"):
+        try:
+            viewer.status = f"saved {path.save(viewer.path_file)}"
+        except CanopyError as exc:
+            viewer.status = str(exc)
+    imgui.same_line()
+    if imgui.button("load"):
+        try:
+            rec.path = CameraPath.load(viewer.path_file)
+            rec.clock = rec.path.end
+            viewer.status = f"loaded {len(rec.path)} keys"
+        except CanopyError as exc:
+            viewer.status = str(exc)
+    imgui.text_disabled("canopy path play SCENE FILE --out DIR --fps 30")
+
+def _draw_sun(viewer, imgui) -> None:
+    az, el = sun_angles(viewer.scene.sun.direction)
+    hit_a, az = imgui.slider_float("azimuth (deg)", az, -180.0, 180.0, "%.1f")
+    hit_e, el = imgui.slider_float("elevation (deg)", el, -10.0, 90.0, "%.1f")
+    if hit_a or hit_e:
+        viewer.scene.sun.direction = sun_direction(az, el)
+    irr = [float(x) for x in viewer.scene.sun.irradiance]
+    hit, irr = imgui.slider_float3("irradiance", irr, 0.0, 10.0, "%.2f")
+    if hit:
+        viewer.scene.sun.irradiance = tuple(float(x) for x in irr)
+    sky = viewer.scene.sky
+    editable = [f.name for f in fields(sky) if f.name != "model"]
+    if editable:
+        imgui.text(f"sky: {sky.model}")
+        old = replace(sky)
+        changed = edit_dataclass(sky, skip=("model",), ranges={"turbidity": (1.7, 10.0), "scale": (0.01, 10.0, "log"),
+                                                               "radiance": (0.0, 1.0)}, id_prefix="sky.")
+        if changed:
+            try:
+                sky.validate()
+            except CanopyError as exc:
+                for f in fields(sky):
+                    setattr(sky, f.name, getattr(old, f.name))
+                viewer.status = str(exc)
+
+def _draw_shadows(viewer, imgui) -> None:
+    from realtime.shadow import SHADOW_FILTERS, SHADOW_SIZES
+
+    s = viewer.pipeline.renderer.shadow.settings
+    names = list(SHADOW_FILTERS)
+    hit, i = imgui.combo("filter", names.index(s.filter), names)
+    if hit:
+        viewer.set_shadow_settings(filter=names[i])
+    sizes = [str(n) for n in SHADOW_SIZES]
+    hit, i = imgui.combo("map size", sizes.index(str(s.size)), sizes)
+    if hit:
+        viewer.set_shadow_settings(size=SHADOW_SIZES[i])
+    edited = replace(s)
+    changed = edit_dataclass(edited, skip=("size", "filter"), ranges=SHADOW_RANGES, id_prefix="shadow.")
+    if changed:
+        viewer.set_shadow_settings(**{k: getattr(edited, k) for k in changed})
+
+def _draw_params(viewer, imgui) -> None:
+    """One slider per :data:`realtime.params.PARAMS` knob over its allowed range; a save button."""
+    from realtime.params import PARAMS
+
+    values = {}
+    for name, spec in PARAMS.items():
+        hit, v = imgui.slider_float(f"{name}##param.{name}", float(getattr(viewer.params, name)), spec.lo, spec.hi,
+                                    "%.3f")
+        if hit:
+            values[name] = float(v)
+    if values:
+        viewer.set_params(viewer.params.changed(**values))
+    if imgui.button("defaults##params"):
+        from realtime.params import ShadingParams
+
+        viewer.set_params(ShadingParams())
+    imgui.same_line()
+    if imgui.button("save parameters"):
+        try:
+            viewer.status = f"saved {viewer.save_params()}"
+        except (OSError, CanopyError) as exc:
+            viewer.status = f"could not save the parameters: {exc}"
+
+def _draw_forward(viewer, imgui) -> None:
+    o = viewer.pipeline.renderer.options
+    _, o.alpha_cutoff = imgui.slider_float("alpha cutoff", float(o.alpha_cutoff), 0.05, 0.95, "%.2f")
+    _, o.translucency = imgui.checkbox("translucency", bool(o.translucency))
+    _, o.sky = imgui.checkbox("sky light", bool(o.sky))
+    # these are built into the renderer's buffers and programs: a change rebuilds the pipeline
+    rebuild = False
+    for name, label in (("ao", "ambient occlusion (bake)"), ("draw_branches", "branches"),
+                        ("draw_leaves", "leaves")):
+        hit, value = imgui.checkbox(f"{label}##fwd.{name}", bool(getattr(o, name)))
+        if hit:
+            setattr(o, name, value)
+            rebuild = True
+    modes = ["full", "unshaded"]
+    hit, i = imgui.combo("shading", modes.index(o.shading) if o.shading in modes else 0, modes)
+    if hit:
+        o.shading = modes[i]
+        rebuild = True
+    modes = ["parallax", "normal", "lambert"]   # a uniform of bark.frag.glsl: takes effect at the next frame
+    hit, i = imgui.combo("bark", modes.index(o.bark_shader) if o.bark_shader in modes else 0, modes)
+    if hit:
+        o.bark_shader = modes[i]
+    if rebuild:
+        viewer.build_pipeline(force=True)
+
+def _draw_animation(viewer, imgui) -> None:
+    _, viewer.animate_time = imgui.checkbox("advance time", viewer.animate_time)
+    edit_dataclass(viewer.animation, ranges={"levels": (1, 4), "time": (0.0, 600.0)}, id_prefix="anim.")
