@@ -101,7 +101,7 @@ import numpy as np
 from scenes.errors import CanopyError
 
 __all__ = ["LeafMaterial", "LEAF_MATERIALS", "MATERIAL_SPECIES", "MATERIAL_MODELS", "PROSPECT_DEFAULTS",
-           "PROSPECT_RANGES", "RGB_BANDS_NM", "leaf_material", "species_material", "from_prospect",
+           "PROSPECT_RANGES", "RGB_BANDS_NM", "leaf_material", "as_leaf_material", "species_material", "from_prospect",
            "prospect_targets", "fit_transport", "load_material", "save_material"]
 
 #: the coefficient sets a :class:`LeafMaterial` carries (see the module docstring)
@@ -463,6 +463,16 @@ def leaf_material(species: str) -> LeafMaterial:
         return LEAF_MATERIALS[species]
     except KeyError:
         raise CanopyError(f"no leaf material for species '{species}'; known: {', '.join(MATERIAL_SPECIES)}") from None
+
+
+def as_leaf_material(material, *, what: str = "leaf material") -> LeafMaterial:
+    """``material`` itself when it is a :class:`LeafMaterial`, the species' material for a species name
+    (:func:`leaf_material`); anything else is a :class:`CanopyError` naming ``what``."""
+    if isinstance(material, LeafMaterial):
+        return material
+    if isinstance(material, str):
+        return leaf_material(material)
+    raise CanopyError(f"{what} {material!r}: give a scenes.leaf_material.LeafMaterial or a species name")
 
 
 def species_material(species: str) -> LeafMaterial:

@@ -77,7 +77,7 @@ import scipy.fft as sfft
 
 from scenes.errors import CanopyError
 from scenes.imageio import read_exr_channels, write_exr
-from scenes.leaf_material import LeafMaterial, leaf_material
+from scenes.leaf_material import as_leaf_material
 from scenes.textures import LeafTextureSet
 
 from . import hl2 as _hl2
@@ -93,14 +93,6 @@ MAX_LEVELS = 32
 _LEVEL_STEP = 0.15  # sigma_tr * delta_d between thickness levels
 _SUPERSAMPLE = 5
 _KEEP = 0.999  # default cutoff keeps this fraction of T for the thickest texel
-
-
-def _material(material) -> LeafMaterial:
-    if isinstance(material, LeafMaterial):
-        return material
-    if isinstance(material, str):
-        return leaf_material(material)
-    raise CanopyError(f"HL2 bake: material must be a LeafMaterial or a species name, got {type(material).__name__}")
 
 
 def texel_size_mm(textures: LeafTextureSet, size_mm=None) -> tuple[float, float]:
@@ -163,7 +155,7 @@ def flat_leaf_coefficient(material, thickness_mm, *, mode: str = "510nm", cutoff
     quadrature (independent of the bake's direction set)."""
     from scipy.integrate import quad
 
-    m = _material(material)
+    m = as_leaf_material(material, what="HL2 bake: material")
     sa, ss = m.coefficients(mode)
     if cutoff_mm is None:
         cutoff_mm = default_cutoff_mm(sa, ss, thickness_mm, m.ior, m.g)
@@ -230,7 +222,7 @@ def _transport(textures: LeafTextureSet, material, dirs: np.ndarray, P: np.ndarr
                cutoff_mm, size_mm, side: str, height, horizon_azimuths: int, horizon_distance_mm: float,
                levels, progress: bool, what: str) -> np.ndarray:
     """``sum_k P[j, k] L_k`` per texel for the sun directions ``dirs`` (n, 3): float32 (H, W, C, rows)."""
-    m = _material(material)
+    m = as_leaf_material(material, what="HL2 bake: material")
     if mode not in ("510nm", "rgb"):
         raise CanopyError(f"{what}: mode '{mode}' is unknown; use '510nm' or 'rgb'")
     if side not in ("front", "back"):

@@ -99,8 +99,8 @@ from scenes.procedural import normals_from_height
 from scenes.textures.files import load_leaf_textures, save_leaf_textures, texture_set_for
 from scenes.textures.generate import GENERATOR_VERSION, LeafGeometry, generate_leaf_textures, leaf_geometry
 from scenes.textures.species import LEAF_SPECIES, LEAF_SPECIES_SIZE_MM
-from scenes.textures.texture_set import LeafSide, LeafTextureSet, uv_rows
+from scenes.textures.texture_set import LeafSide, LeafTextureSet, ProceduralLeaf, uv_rows
 
-__all__ = ["LeafTextureSet", "LeafSide", "LeafGeometry", "generate_leaf_textures", "leaf_geometry",
+__all__ = ["LeafTextureSet", "LeafSide", "ProceduralLeaf", "LeafGeometry", "generate_leaf_textures", "leaf_geometry",
            "load_leaf_textures", "save_leaf_textures", "texture_set_for", "uv_rows", "LEAF_SPECIES",
            "LEAF_SPECIES_SIZE_MM", "GENERATOR_VERSION", "normals_from_height"]

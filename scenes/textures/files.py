@@ -10,7 +10,7 @@ from scenes.errors import CanopyError
 from scenes.imageio import read_exr, read_image, write_exr, write_png
 from scenes.procedural import check_finite
 from scenes.textures.generate import GENERATOR_VERSION, generate_leaf_textures
-from scenes.textures.texture_set import MAP_NAMES, LeafTextureSet
+from scenes.textures.texture_set import MAP_NAMES, LeafTextureSet, ProceduralLeaf
 
 __all__ = ["load_leaf_textures", "save_leaf_textures", "texture_set_for"]
 
@@ -103,8 +103,9 @@ def texture_set_for(spec, base_dir: str | Path = ".", *, cache: bool = True) -> 
             arrays, _ = cached_arrays("textures", f"{spec.species}-{spec.resolution}-{key}", build,
                                       version=GENERATOR_VERSION, required=(*MAP_NAMES, "size_mm"))
         size = tuple(float(x) for x in arrays["size_mm"])
+        origin = ProceduralLeaf(spec.species, int(spec.seed), int(spec.resolution))
         return LeafTextureSet(**{k: np.asarray(arrays[k]) for k in MAP_NAMES},
-                              name=f"{spec.species}-s{spec.seed}-r{spec.resolution}",
+                              name=origin.name, procedural=origin,
                               size_mm=None if np.isnan(size[0]) else size)
     if not spec.directory:
         raise CanopyError("leaf_textures: procedural = false needs directory = 'path/to/set'")

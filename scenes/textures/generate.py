@@ -15,7 +15,7 @@ import numpy as np
 from scenes.errors import CanopyError
 from scenes.procedural import noise, normals_from_height, smoothstep, voronoi_edges
 from scenes.textures.species import Grid, maple_layout, petiole_distance, pinnate_layout, rasterise, species_by_name
-from scenes.textures.texture_set import LeafTextureSet
+from scenes.textures.texture_set import LeafTextureSet, ProceduralLeaf
 
 __all__ = ["GENERATOR_VERSION", "LeafGeometry", "leaf_geometry", "generate_leaf_textures"]
 
@@ -128,6 +128,7 @@ def generate_leaf_textures(*, seed: int = 1, resolution: int = 1024, species: st
     """
     sp = species_by_name(species)
     geo = leaf_geometry(seed=seed, resolution=resolution, species=species)
+    origin = ProceduralLeaf(species, int(seed), int(resolution))
     du, dv = geo.texel_mm
     normal = normals_from_height(geo.front_height, du, dv)
     back_normal = normals_from_height(geo.back_height, du, dv)
@@ -163,4 +164,4 @@ def generate_leaf_textures(*, seed: int = 1, resolution: int = 1024, species: st
     trans = np.clip(trans, 0.0, 1.0).astype(np.float32)
     return LeafTextureSet(albedo=albedo, normal=normal, thickness=geo.thickness, translucency=trans,
                           back_albedo=back_albedo, back_normal=back_normal, back_translucency=trans.copy(),
-                          name=f"{species}-s{seed}-r{resolution}", size_mm=sp.size_mm).validate()
+                          name=origin.name, size_mm=sp.size_mm, procedural=origin).validate()

@@ -15,12 +15,26 @@ import numpy as np
 from scenes.errors import CanopyError
 from scenes.procedural import check_finite
 
-__all__ = ["LeafSide", "LeafTextureSet", "uv_rows", "MAP_NAMES"]
+__all__ = ["LeafSide", "LeafTextureSet", "ProceduralLeaf", "uv_rows", "MAP_NAMES"]
 
 #: the seven maps of a set, in the order :meth:`LeafTextureSet.digest` hashes them
 MAP_NAMES = ("albedo", "normal", "thickness", "translucency", "back_albedo", "back_normal", "back_translucency")
 _MAX_THICKNESS_MM = 5.0  # anything thicker is a unit mistake (micrometres?), not a leaf
 _NORMAL_TOLERANCE = 0.01
+
+
+@dataclass(frozen=True)
+class ProceduralLeaf:
+    """What a procedural set was generated from (:func:`scenes.textures.generate_leaf_textures`)."""
+
+    species: str
+    seed: int
+    resolution: int
+
+    @property
+    def name(self) -> str:
+        """The set's name, ``species-sSEED-rRES``."""
+        return f"{self.species}-s{self.seed}-r{self.resolution}"
 
 
 class LeafSide(NamedTuple):
@@ -41,7 +55,8 @@ class LeafTextureSet:
 
     The ``back_*`` maps default to copies of the front maps; ``back_albedo``'s alpha must equal the
     front's. ``size_mm`` is the nominal (width, length) of the texture square in millimetres when known
-    (procedural sets), else None; it is metadata only (not stored in files, not part of :meth:`digest`).
+    (procedural sets), else None; ``procedural`` is the :class:`ProceduralLeaf` a generated set came
+    from (None for loaded sets). Both are metadata only (not stored in files, not part of :meth:`digest`).
     """
 
     albedo: np.ndarray
@@ -53,6 +68,7 @@ class LeafTextureSet:
     back_normal: np.ndarray | None = None
     back_translucency: np.ndarray | None = None
     size_mm: tuple[float, float] | None = field(default=None)
+    procedural: ProceduralLeaf | None = field(default=None)
 
     def __post_init__(self) -> None:
         for key in ("albedo", "normal", "translucency"):
