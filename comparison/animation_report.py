@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from comparison.suites import Threshold
+from scenes.colour import luminance
 
 __all__ = ["animation_section", "ANIMATION_THRESHOLDS"]
 
@@ -117,7 +118,7 @@ def _frame_strip(out_dir: Path, *, size: int = 160, frames: int = 6) -> dict[str
             img = render_scene(scene, camera="near", options=RenderOptions(supersample=1, animation=params))
             row.append(img[..., :3])
         strip = np.concatenate(row, axis=1)
-        lum = strip @ np.array([0.2126, 0.7152, 0.0722])
+        lum = luminance(strip)
         s = 0.5 / max(float(np.median(lum)), 1e-8)
         path = write_png(out_dir / "animation" / f"wind_{label}.png", strip * s / (1.0 + strip * s))
         images[f"wind_{label}_png"] = str(path.relative_to(out_dir))

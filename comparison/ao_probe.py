@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from scenes.colour import luminance
+
 __all__ = ["ao_probe_section"]
 
 
@@ -56,8 +58,7 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
     e_sky = _sky_irradiance(scene, nrm)
     pred, base = ao_v * e_sky, e_sky
     ref, var = irradiance_probes(scene, pts, nrm, spp=spp, textures=textures, seed=seed)
-    lum = np.array([0.2126, 0.7152, 0.0722])
-    y_ref, y_pred, y_base = ref @ lum, pred @ lum, base @ lum
+    y_ref, y_pred, y_base = luminance(ref), luminance(pred), luminance(base)
     ok = y_ref > 1e-6
     rel_ao = (y_pred - y_ref)[ok] / y_ref[ok]
     rel_base = (y_base - y_ref)[ok] / y_ref[ok]

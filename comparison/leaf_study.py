@@ -56,6 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from comparison.suites import Threshold
+from scenes.colour import luminance
 
 __all__ = ["score_key", "SUMMARY_LABELS", "LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section",
            "sun_vector", "COMPARISONS"]
@@ -73,7 +74,6 @@ COMPARISONS = (
     ("ablation: thesis against the g = 0 reference", "hl2-510nm", "reference-isotropic"),
     ("ablation: per-direction multipole against the g = 0 reference", "multipole", "reference-isotropic"),
 )
-_LUM = np.array([0.2126, 0.7152, 0.0722])
 _TOLERANCE = 0.03
 #: relMSE's epsilon, relative to the reference's mean over the leaf (the images are per unit sun
 #: irradiance, ~0.01 /sr, so the harness's absolute epsilon of 1e-2 would swamp them)
@@ -241,7 +241,7 @@ def _score(ref: np.ndarray, test: np.ndarray, ref_var: np.ndarray | None, dof: f
     from comparison.metrics import compare_images
 
     res = compare_images(ref, test, reference_variance=ref_var, variance_dof=dof)
-    y_r, y_t = ref @ _LUM, test @ _LUM
+    y_r, y_t = luminance(ref), luminance(test)
     yr, yt = y_r[interior], y_t[interior]
 
     log_ratio = np.log2(np.maximum(y_t, 1e-12) / np.maximum(y_r, 1e-12))
@@ -258,7 +258,7 @@ def _score(ref: np.ndarray, test: np.ndarray, ref_var: np.ndarray | None, dof: f
 
         # the channels come from the same paths (R-G correlation ~0.97): bound the luminance's
         # standard deviation as fully correlated, sum_c w_c sd_c (a slightly lower ceiling)
-        sd = (np.sqrt(np.maximum(ref_var, 0.0)) @ _LUM)[interior]
+        sd = luminance(np.sqrt(np.maximum(ref_var, 0.0)))[interior]
         out["within_3pct_noise_ceiling"] = float(np.mean(erf(_TOLERANCE * yr / np.maximum(sd, 1e-30) / math.sqrt(2))))
         out["reference_rel_sd_median"] = float(np.median(sd / np.maximum(yr, 1e-30)))
     return out, {"log2_ratio": np.where(interior, log_ratio, np.nan), "flip": res["maps"]["flip_ldr"]}

@@ -17,6 +17,8 @@ from dataclasses import replace
 
 import numpy as np
 
+from scenes.colour import luminance
+
 __all__ = ["visibility_table"]
 
 
@@ -46,10 +48,9 @@ def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *,
                               options=RenderOptions(shadows=ShadowSettings(filter="off"), **base))
     ref = render_reference(scene, camera=camera, spp=spp, passes=4, textures=textures, max_depth=2, sky=False,
                            bark_textures=bark)
-    lum = lambda img: img[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
-    l0 = lum(unshadowed)
+    l0 = luminance(unshadowed)
     valid = (unshadowed[..., 3] == 1.0) & (ref.mean[..., 3] > 0.999) & (l0 > 1e-6)
-    v_ref = lum(ref.mean) / np.where(valid, l0, 1.0)
+    v_ref = luminance(ref.mean) / np.where(valid, l0, 1.0)
     rows = []
     for filt in filters:
         for n in sizes:

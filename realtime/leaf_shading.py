@@ -27,8 +27,9 @@ from dataclasses import asdict
 import numpy as np
 
 from realtime.translucency.hl2 import hl2_weights
+from scenes.multipole import fresnel_dielectric
 
-__all__ = ["beckmann_d", "fresnel_dielectric", "cook_torrance_g", "cook_torrance_radiance", "sky_irradiance",
+__all__ = ["beckmann_d", "cook_torrance_g", "cook_torrance_radiance", "sky_irradiance",
            "ambient_irradiance", "shade_leaf", "hl2_maps", "TRANSLUCENCY_MODELS"]
 
 TRANSLUCENCY_MODELS = {"hl2": 0, "lambertian": 1}
@@ -46,16 +47,6 @@ def beckmann_d(nh, m):
     c2 = nh * nh
     m2 = m * m
     return np.exp((c2 - 1.0) / (m2 * c2)) / (np.pi * m2 * c2 * c2)
-
-
-def fresnel_dielectric(c, eta):
-    """Unpolarised Fresnel reflectance ``(rs^2 + rp^2)/2`` at incidence cosine ``c``, relative index eta."""
-    c = np.asarray(c, np.float64)
-    s2 = (1.0 - c * c) / (eta * eta)
-    ct = np.sqrt(np.maximum(1.0 - s2, 0.0))
-    rs = (c - eta * ct) / (c + eta * ct)
-    rp = (eta * c - ct) / (eta * c + ct)
-    return np.where(s2 >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
 
 
 def cook_torrance_g(nh, nv, nl, vh):

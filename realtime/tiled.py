@@ -16,6 +16,7 @@ import numpy as np
 from rich.progress import Progress
 
 from realtime.forward import RenderOptions, SceneRenderer
+from scenes.colour import luminance
 from scenes.errors import CanopyError
 from scenes.scene import Scene
 from scenes.textures import LeafTextureSet
@@ -77,7 +78,7 @@ def write_poster(image: np.ndarray, path: str | Path) -> Path:
     path = Path(path)
     if path.suffix.lower() == ".exr":
         return write_exr(path, image)
-    lum = image[..., :3] @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    lum = luminance(image)
     covered = image[..., 3] > 0.5
     mid = float(np.median(lum[covered])) if covered.any() else float(np.median(lum))
     k = 0.5 / max(mid, 1e-8)

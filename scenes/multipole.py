@@ -82,7 +82,7 @@ import numpy as np
 
 __all__ = ["MAX_PAIRS", "PAIR_TOL", "fdr", "boundary_A", "fresnel_dielectric", "fresnel_transmission",
            "diffusion_coefficients", "dipole_lattice", "pairs_needed", "R_profile", "T_profile",
-           "R_cumulative", "T_cumulative", "multipole_rt", "multipole_rt_total", "semi_infinite_rd",
+           "T_cumulative", "multipole_rt", "multipole_rt_total", "semi_infinite_rd",
            "fit_sigma"]
 
 MAX_PAIRS = 2000
@@ -106,15 +106,21 @@ def boundary_A(eta):
 
 
 def fresnel_dielectric(cos_i, eta):
-    """Unpolarised Fresnel reflectance for light arriving from outside (index 1) onto a medium of
-    relative index ``eta``, ``cos_i`` the cosine to the normal (clamped to [0, 1])."""
-    c = np.clip(np.asarray(cos_i, dtype=np.float64), 0.0, 1.0)
-    eta = np.asarray(eta, dtype=np.float64)
+    """Unpolarised Fresnel reflectance ``(r_s^2 + r_p^2) / 2`` for light arriving from outside (index 1)
+    onto a medium of relative index ``eta`` (pbrt-v4's ``FrDielectric``; Born & Wolf 1999, section
+    1.5.2), ``cos_i`` the cosine to the normal (clamped to [0, 1]); 1 under total internal reflection
+    (``eta < 1``). The one home of the dielectric Fresnel term: the multipole boundary, the real-time
+    Cook-Torrance (:mod:`realtime.leaf_shading`) and the HL2 bake use it. Float32 input stays float32
+    (the bake's inner loop), anything else is computed in float64."""
+    c = np.asarray(cos_i)
+    dtype = np.float32 if c.dtype == np.float32 else np.float64
+    c = np.clip(c.astype(dtype, copy=False), 0.0, 1.0)
+    eta = np.asarray(eta, dtype=dtype)
     sin2_t = (1.0 - c * c) / (eta * eta)
     cos_t = np.sqrt(np.clip(1.0 - sin2_t, 0.0, 1.0))
     rs = (c - eta * cos_t) / (c + eta * cos_t)
     rp = (eta * c - cos_t) / (eta * c + cos_t)
-    return np.where(sin2_t >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
+    return np.where(sin2_t >= 1.0, dtype(1.0), dtype(0.5) * (rs * rs + rp * rp))
 
 
 def fresnel_transmission(cos_i, eta):
@@ -197,13 +203,13 @@ def T_profile(r, sigma_a, sigma_s, thickness_mm, ior, g=0.0, *, pairs=None):
     return _profile("T", r, sigma_a, sigma_s, thickness_mm, ior, g, pairs)
 
 
-def _cumulative(which, radius, sigma_a, sigma_s, thickness_mm, ior, g, pairs):
-    """int_0^radius profile(r) 2 pi r dr (closed form per source, finite lattice)."""
+def T_cumulative(radius, sigma_a, sigma_s, thickness_mm, ior, g=0.0, *, pairs=None):
+    """Transmitted fraction (per entering power) that exits within ``radius`` mm of the entry point:
+    ``int_0^radius T(r) 2 pi r dr`` (closed form per source of the finite dipole lattice)."""
     radius = np.asarray(radius, dtype=np.float64)
     alpha, s, l, d, zb = _slab(sigma_a, sigma_s, thickness_mm, ior, g)
     z_r, z_v = dipole_lattice(sigma_a, sigma_s, thickness_mm, ior, g, pairs=pairs)
-    if which == "T":
-        z_r, z_v = d[..., None] - z_r, d[..., None] - z_v
+    z_r, z_v = d[..., None] - z_r, d[..., None] - z_v   # depths below the far (exit) face
 
     def part(o):
         a = np.abs(o)
@@ -213,16 +219,6 @@ def _cumulative(which, radius, sigma_a, sigma_s, thickness_mm, ior, g, pairs):
         return np.sum(np.nan_to_num(inner), axis=-1)
 
     return 0.5 * alpha * (part(z_r) - part(z_v))
-
-
-def R_cumulative(radius, sigma_a, sigma_s, thickness_mm, ior, g=0.0, *, pairs=None):
-    """Reflected fraction (per entering power) that exits within ``radius`` mm of the entry point."""
-    return _cumulative("R", radius, sigma_a, sigma_s, thickness_mm, ior, g, pairs)
-
-
-def T_cumulative(radius, sigma_a, sigma_s, thickness_mm, ior, g=0.0, *, pairs=None):
-    """Transmitted fraction (per entering power) that exits within ``radius`` mm of the entry point."""
-    return _cumulative("T", radius, sigma_a, sigma_s, thickness_mm, ior, g, pairs)
 
 
 def _signed_exp(o, s):

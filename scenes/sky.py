@@ -73,6 +73,7 @@ from pathlib import Path
 
 import numpy as np
 
+from scenes.colour import luminance
 from scenes.errors import CanopyError
 
 __all__ = [
@@ -247,7 +248,7 @@ def xyY_to_rgb(x, y, luminance_kcd) -> np.ndarray:
 def rgb_luminance(rgb) -> np.ndarray:
     """Luminance in cd/m^2 (or lux for irradiance) of RGB in this module's convention."""
     rgb = np.asarray(rgb, dtype=np.float64)
-    return LUMINOUS_EFFICACY_LM_PER_W * (rgb @ np.array([0.2126, 0.7152, 0.0722]))
+    return LUMINOUS_EFFICACY_LM_PER_W * luminance(rgb)
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -40,6 +40,7 @@ from __future__ import annotations
 import numpy as np
 
 from comparison.metrics._validation import as_rgb, check_display_range, check_nonnegative, positive, same_shape
+from scenes.colour import luminance
 from scenes.errors import CanopyError
 
 __all__ = ["FLIP_MODES", "FLIP_TONEMAPPERS", "flip_exposure_range", "flip"]
@@ -90,7 +91,7 @@ def flip_exposure_range(reference: np.ndarray, *, mask: np.ndarray | None = None
     """
     tm = _tonemapper(tonemapper)
     r = check_nonnegative(as_rgb(reference, "reference"), "reference").astype(np.float32)
-    y = (0.2126 * r[..., 0] + 0.7152 * r[..., 1] + 0.0722 * r[..., 2]).astype(np.float32)
+    y = luminance(r).astype(np.float32)
     y_max = float(y.max())
     if y_max < _FLT_EPSILON:
         raise CanopyError(f"the reference image is black (max luminance {y_max:.3g} < {_FLT_EPSILON:.3g}), so "

@@ -21,28 +21,10 @@ from __future__ import annotations
 import numpy as np
 
 from comparison.metrics._validation import as_image, as_rgb, check_nonnegative, open_unit, positive
+from scenes.colour import REC709_LUMINANCE, luminance
 from scenes.errors import CanopyError
 
 __all__ = ["REC709_LUMINANCE", "luminance", "tonemap", "exposure_scale"]
-
-#: Rec. 709 / sRGB luminance weights for linear R, G, B [2].
-REC709_LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-
-
-def luminance(image: np.ndarray) -> np.ndarray:
-    """Relative luminance Y = 0.2126 R + 0.7152 G + 0.0722 B of linear RGB(A) [2].
-
-    Parameters
-    ----------
-    image : (H, W, 3) or (H, W, 4) array
-        Linear RGB (alpha, if present, is ignored).
-
-    Returns
-    -------
-    (H, W) float64 array, in the units of ``image``.
-    """
-    rgb = as_rgb(image, "image")
-    return rgb @ REC709_LUMINANCE
 
 
 def tonemap(image: np.ndarray, *, scale: float) -> np.ndarray:
@@ -96,7 +78,7 @@ def exposure_scale(reference: np.ndarray, *, percentile: float = 99.0, target: f
         raise CanopyError(f"percentile={percentile!r} must lie in [0, 100]")
     t = open_unit(target, "target")
     rgb = check_nonnegative(as_rgb(reference, "reference"), "reference")
-    y = rgb @ REC709_LUMINANCE
+    y = luminance(rgb)
     p = float(np.percentile(y, float(percentile)))
     if p <= 0.0:
         p = float(y.max())

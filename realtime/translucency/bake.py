@@ -140,15 +140,6 @@ def _kernel(sigma_a, sigma_s, d, ior, g, du, dv, cutoff):
     return k * (target / total) if total > 0 else k
 
 
-def _fresnel_t32(c: np.ndarray, eta: float) -> np.ndarray:
-    """1 - unpolarised Fresnel reflectance, float32, for cosines c in [0, 1] (from air, eta > 1)."""
-    eta = np.float32(eta)
-    cos_t = np.sqrt(np.float32(1.0) - (np.float32(1.0) - c * c) / (eta * eta))
-    rs = (c - eta * cos_t) / (c + eta * cos_t)
-    rp = (eta * c - cos_t) / (eta * c + cos_t)
-    return np.float32(1.0) - np.float32(0.5) * (rs * rs + rp * rp)
-
-
 def flat_leaf_coefficient(material, thickness_mm, *, mode: str = "510nm", cutoff_mm: float | None = None):
     """The coefficient every texel of a flat, unshadowed leaf of uniform thickness gets:
     ``T_c / pi * 3 int_0^1 F_t(mu) mu^2 dmu`` (``T_c`` the transmittance within the cutoff), by 1-D
@@ -284,7 +275,7 @@ def _transport(textures: LeafTextureSet, material, dirs: np.ndarray, P: np.ndarr
         for k, l in enumerate(dirs):
             c = nx * np.float32(l[0]) + ny * np.float32(l[1]) + nz * np.float32(l[2])
             np.clip(c, 0.0, 1.0, out=c)
-            phi = _fresnel_t32(c, m.ior) * c * inv_nz
+            phi = _mp.fresnel_transmission(c, m.ior) * c * inv_nz
             rxy = math.hypot(l[0], l[1])
             if rxy > 1e-9:
                 pos = (math.atan2(l[1], l[0]) % (2.0 * math.pi)) / (2.0 * math.pi) * n_az
