@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparison.suites import Threshold
+from comparison.suites import Threshold, threshold_failures
 from scenes.colour import luminance
 
 __all__ = ["animation_section", "ANIMATION_THRESHOLDS"]
@@ -132,8 +132,7 @@ def animation_section(out_dir: str | Path) -> dict:
     metrics = _physics()
     metrics["gpu_numpy_error"] = _gpu_error()
     images = _frame_strip(out_dir)
-    failures = [f"{t.metric} = {metrics[t.metric]:.4g} (needs {t.describe()})"
-                for t in ANIMATION_THRESHOLDS if not t.check(metrics[t.metric])]
+    failures = threshold_failures(ANIMATION_THRESHOLDS, metrics)
     return {"metrics": metrics, "thresholds": {t.metric: t.to_json() for t in ANIMATION_THRESHOLDS},
             "passed": not failures, "failures": failures, "images": images,
             "seconds": time.perf_counter() - t0}

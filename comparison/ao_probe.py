@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scenes.colour import luminance
+from scenes.colour import REC709_LUMINANCE, luminance
 
 __all__ = ["ao_probe_section"]
 
@@ -95,7 +95,7 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
         "ao_mean_relative_error": float(np.mean(rel_ao)),
         "baseline_mean_relative_error": float(np.mean(rel_base)),
         "ao_within_25_percent": float(np.mean(np.abs(rel_ao) < 0.25)),
-        "probe_relative_noise_median": float(np.median(np.sqrt((var @ lum ** 2)[ok]) / y_ref[ok])),
+        "probe_relative_noise_median": float(np.median(np.sqrt((var @ REC709_LUMINANCE ** 2)[ok]) / y_ref[ok])),
     }
     passed = metrics["ao_median_abs_relative_error"] < metrics["baseline_median_abs_relative_error"]
     return {"metrics": metrics, "images": images, "passed": passed,

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparison.suites import GoldenThresholds, Threshold
+from comparison.suites import GoldenThresholds, Threshold, threshold_failures
 from scenes.atomic import write_text
 from scenes.errors import CanopyError
 
@@ -424,8 +424,7 @@ def check_image(name: str, image: np.ndarray, golden: Golden, *, thresholds: Gol
         except CanopyError as exc:
             return GoldenResult(name, False, [f"cannot compare: {exc}"], thresholds=th_json, family=fam, kind=kind)
         metrics = result["metrics"]
-    failures = [f"{t.metric} = {metrics.get(t.metric, float('nan')):.4g} (needs {t.describe()})"
-                for t in chosen if not t.check(metrics.get(t.metric, float("nan")))]
+    failures = threshold_failures(chosen, metrics)
     if not chosen:
         failures.append(f"no thresholds for renderer family '{fam}' (and no 'default' set); add them to the "
                         f"golden's sidecar or the suite")

@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparison.suites import Threshold
+from comparison.suites import Threshold, threshold_failures
 from scenes.colour import luminance
 
 __all__ = ["score_key", "SUMMARY_LABELS", "LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section",
@@ -604,11 +604,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     for key in ("T", "R"):
         v = default[f"{key}_ratio"]
         summary[f"slab {key}_path/{key}_multipole"] = float("nan") if v is None else float(v)
-    failures = []
-    for th in study.thresholds:
-        v = summary.get(th.metric, float("nan"))
-        if not th.check(v):
-            failures.append(f"{th.metric} = {v:.4g} (needs {th.describe()})")
+    failures = threshold_failures(study.thresholds, summary)
     timings["total"] = time.perf_counter() - t0
     return {
         "study": {"species": study.species, "seed": study.seed, "resolution": study.resolution, "spp": study.spp,

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 from scenes.errors import CanopyError
 
-__all__ = ["Threshold", "GoldenThresholds", "Experiment", "Suite", "SUITES", "get_suite"]
+__all__ = ["Threshold", "threshold_failures", "GoldenThresholds", "Experiment", "Suite", "SUITES", "get_suite"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,17 @@ class Threshold:
 
     def to_json(self) -> dict:
         return {k: v for k, v in (("max", self.max), ("min", self.min)) if v is not None}
+
+
+def threshold_failures(thresholds, metrics: dict) -> list[str]:
+    """One line per threshold that ``metrics`` (name -> value) fails, ``"name = value (needs >= a)"``;
+    a metric missing from ``metrics`` counts as NaN, which never passes."""
+    out = []
+    for t in thresholds:
+        value = metrics.get(t.metric, float("nan"))
+        if not t.check(value):
+            out.append(f"{t.metric} = {value:.4g} (needs {t.describe()})")
+    return out
 
 
 @dataclass(frozen=True)

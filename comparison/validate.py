@@ -20,7 +20,7 @@ import numpy as np
 
 from comparison.errormaps import heatmap
 from comparison.metrics import compare_images, tonemap
-from comparison.suites import Experiment, Suite
+from comparison.suites import Experiment, Suite, threshold_failures
 from scenes.atomic import write_text
 from scenes.catalogue import get_scene
 from scenes.errors import CanopyError
@@ -220,8 +220,7 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
     result = compare_images(ref.mean, test, reference_variance=ref.variance, variance_dof=ref.dof, noise_alpha=alpha)
     timings["metrics"] = time.perf_counter() - t0
     metrics = {k: float(v) for k, v in result["metrics"].items()}
-    failures = [f"{t.metric} = {metrics.get(t.metric, float('nan')):.4g} (needs {t.describe()})"
-                for t in exp.thresholds if not t.check(metrics.get(t.metric, float("nan")))]
+    failures = threshold_failures(exp.thresholds, metrics)
 
     t0 = time.perf_counter()
     scale = float(result["scale"])

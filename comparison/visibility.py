@@ -56,7 +56,7 @@ def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *,
         for n in sizes:
             img = render_scene(scene, camera=camera, textures=textures, bark_textures=bark,
                                options=RenderOptions(shadows=ShadowSettings(size=n, filter=filt), **base))
-            v_rt = lum(img) / np.where(valid, l0, 1.0)
+            v_rt = luminance(img) / np.where(valid, l0, 1.0)
             wrong = valid & ((v_rt > 0.5) != (v_ref > 0.5))
             rows.append({"filter": filt, "size": n, "wrong_fraction": float(wrong.sum() / max(valid.sum(), 1)),
                          "mean_abs_visibility_error": float(np.abs(v_rt - v_ref)[valid].mean())})

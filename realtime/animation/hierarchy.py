@@ -83,7 +83,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -92,9 +92,9 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from realtime.animation.beam import ALPHA_MIN, fit
-from scenes.atomic import atomic_path
 from scenes.errors import CanopyError
 from scenes.mesh import Mesh
+from scenes.npz import load_npz, save_npz
 
 __all__ = ["AnimationData", "compute_animation_data", "animation_data_key", "branch_data_texture",
            "texel_coordinates", "weld", "mesh_components", "ANIMATION_DATA_VERSION", "TEXTURE_ROWS",
@@ -197,27 +197,13 @@ class AnimationData:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write all arrays to an ``.npz`` file (atomically: never a half-written cache entry)."""
-        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, format_version=np.int32(ANIMATION_DATA_VERSION),
-                     **{f.name: np.asarray(getattr(self, f.name)) for f in fields(self)})
-        return Path(path)
+        return save_npz(self, path, version=ANIMATION_DATA_VERSION)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "AnimationData":
         """Read a file written by :meth:`save`; a missing, stale or incomplete file raises CanopyError."""
-        path = Path(path)
-        if not path.is_file():
-            raise CanopyError(f"{path}: no such animation-data file; compute it with compute_animation_data")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                if int(data.get("format_version", -1)) != ANIMATION_DATA_VERSION:
-                    raise CanopyError(f"{path}: animation data of another version; delete it to recompute")
-                missing = [f.name for f in fields(cls) if f.name not in data.files]
-                if missing:
-                    raise CanopyError(f"{path}: not an animation-data file (missing {missing}); delete it")
-                values = {f.name: data[f.name] for f in fields(cls)}
-        except (OSError, ValueError) as exc:
-            raise CanopyError(f"{path}: unreadable animation-data file ({exc}); delete it to recompute") from exc
+        values = load_npz(cls, path, what="animation-data file", create="compute it with compute_animation_data",
+                          fix="delete it to recompute", version=ANIMATION_DATA_VERSION)
         values["seed"] = int(values["seed"])
         return cls(**values)
 

@@ -36,14 +36,14 @@ so the same parameters give the same bytes.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from scenes.atomic import atomic_path
 from scenes.errors import CanopyError
 from scenes.mesh import Mesh, merge_meshes
+from scenes.npz import load_npz, save_npz
 from scenes.trees.params import SHAPES, LeafParams, LevelParams, TreeParams
 
 __all__ = ["Tree", "TreeGroundTruth", "build_tree", "shape_ratio", "leaf_quad_arrays", "GENERATOR_VERSION"]
@@ -120,26 +120,13 @@ class TreeGroundTruth:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write all arrays to an ``.npz`` file (atomically)."""
-        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, format_version=np.int32(GENERATOR_VERSION),
-                     **{f.name: getattr(self, f.name) for f in fields(self)})
-        return Path(path)
+        return save_npz(self, path, version=GENERATOR_VERSION)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "TreeGroundTruth":
         """Read a file written by :meth:`save`; a missing or incomplete file raises CanopyError."""
-        path = Path(path)
-        if not path.is_file():
-            raise CanopyError(f"{path}: no such tree ground-truth file; write it with TreeGroundTruth.save")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                missing = [f.name for f in fields(cls) if f.name not in data.files]
-                if missing:
-                    raise CanopyError(f"{path}: not a tree ground-truth file (missing {missing}); "
-                                      f"regenerate it with TreeGroundTruth.save")
-                return cls(**{f.name: data[f.name] for f in fields(cls)})
-        except (OSError, ValueError) as exc:
-            raise CanopyError(f"{path}: unreadable tree ground-truth file ({exc}); regenerate it") from exc
+        return cls(**load_npz(cls, path, what="tree ground-truth file", create="write it with TreeGroundTruth.save",
+                              fix="regenerate it with TreeGroundTruth.save"))
 
 
 @dataclass
