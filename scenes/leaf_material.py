@@ -99,6 +99,8 @@ from pathlib import Path
 import numpy as np
 
 from scenes.errors import CanopyError
+from scenes.leaf_dimensions import LEAF_DIMENSIONS
+from scenes.limits import check_float
 
 __all__ = ["LeafMaterial", "LEAF_MATERIALS", "MATERIAL_SPECIES", "MATERIAL_MODELS", "PROSPECT_DEFAULTS",
            "PROSPECT_RANGES", "RGB_BANDS_NM", "leaf_material", "as_leaf_material", "species_material", "from_prospect",
@@ -204,11 +206,8 @@ class LeafMaterial:
 
 
 def _check_range(name: str, value, lo: float, hi: float, unit: str = "") -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise CanopyError(f"leaf material: {name} = {value!r} must be a finite number in [{lo:g}, {hi:g}]{unit}")
-    if not lo <= value <= hi:
-        raise CanopyError(f"leaf material: {name} = {value:g} is outside its valid range [{lo:g}, {hi:g}]{unit}")
-    return float(value)
+    """``value`` checked by :func:`scenes.limits.check_float` to lie in ``[lo, hi]``."""
+    return check_float(value, name=f"leaf material: {name}", minimum=lo, maximum=hi, unit=unit)
 
 
 def prospect_targets(*, N: float, cab: float, car: float, ant: float, cbrown: float, cw: float,
@@ -288,12 +287,12 @@ def from_prospect(*, N: float, cab: float, car: float, ant: float, cbrown: float
     lamina thickness d (mm), ``ior`` the tissue's index, ``roughness`` the cuticle's Beckmann m. Values
     are kept to 5 significant digits and the targets to 1e-4, as stored. Bad input raises a one-line :class:`CanopyError`
     naming the parameter and its valid range, before PROSPECT runs."""
-    inputs = {k: _check_range(k, v, *PROSPECT_RANGES[k], " (PROSPECT-D)")
+    inputs = {k: _check_range(k, v, *PROSPECT_RANGES[k], "PROSPECT-D")
               for k, v in dict(N=N, cab=cab, car=car, ant=ant, cbrown=cbrown, cw=cw, cm=cm).items()}
-    d = _check_range("thickness_mm", thickness_mm, *_RANGES["thickness_mm"], " mm")
+    d = _check_range("thickness_mm", thickness_mm, *_RANGES["thickness_mm"], "mm")
     ior = _check_range("ior", ior, *_RANGES["ior"])
-    roughness = _check_range("roughness", roughness, *_RANGES["roughness"], " (Beckmann m)")
-    g = _check_range("g", g, *_RANGES["g"], " (Henyey-Greenstein)")
+    roughness = _check_range("roughness", roughness, *_RANGES["roughness"], "Beckmann m")
+    g = _check_range("g", g, *_RANGES["g"], "Henyey-Greenstein")
     if not isinstance(species, str) or not species:
         raise CanopyError(f"leaf material: species = {species!r} must be a non-empty name")
     tg = prospect_targets(**inputs)
@@ -374,8 +373,8 @@ def _material_fields(data: dict) -> dict:
         raise CanopyError(f"missing key(s) {missing}")
     for name in ("thickness_mm", "ior", "roughness"):
         _check_range(name, kw[name], *_RANGES[name])
-    _check_range("g", kw["g"], *_RANGES["g"], " (Henyey-Greenstein)")
-    _check_range("transport_g", kw["transport_g"], *_RANGES["g"], " (Henyey-Greenstein)")
+    _check_range("g", kw["g"], *_RANGES["g"], "Henyey-Greenstein")
+    _check_range("transport_g", kw["transport_g"], *_RANGES["g"], "Henyey-Greenstein")
     for suffix in ("rgb", "510"):
         R, T = np.atleast_1d(kw[f"target_R_{suffix}"]), np.atleast_1d(kw[f"target_T_{suffix}"])
         if np.any(R + T >= 1.0) or np.any(R > 1.0):
@@ -420,7 +419,7 @@ def _prospect(*, cab: float) -> tuple[tuple[str, float], ...]:
 
 LEAF_MATERIALS: dict[str, LeafMaterial] = {
     "broadleaf": LeafMaterial(
-        species="broadleaf", thickness_mm=0.17, ior=1.48, g=0.0, roughness=0.3,
+        species="broadleaf", thickness_mm=LEAF_DIMENSIONS["broadleaf"].lamina_mm, ior=1.48, g=0.0, roughness=0.3,
         sigma_a_rgb=(7.3218, 4.8034, 11.98), sigma_s_rgb=(1.541, 5.2841, 0.70058),
         sigma_a_510=7.0019, sigma_s_510=2.8878,
         target_R_rgb=(0.0548, 0.1139, 0.0424), target_T_rgb=(0.0377, 0.1075, 0.0038),
@@ -431,7 +430,7 @@ LEAF_MATERIALS: dict[str, LeafMaterial] = {
         isotropic_sigma_a_510=10.774, isotropic_sigma_s_510=7.3714,
         chlorophyll_ug_cm2=40.0, prospect=_prospect(cab=40.0)),
     "maple": LeafMaterial(
-        species="maple", thickness_mm=0.16, ior=1.48, g=0.0, roughness=0.35,
+        species="maple", thickness_mm=LEAF_DIMENSIONS["maple"].lamina_mm, ior=1.48, g=0.0, roughness=0.35,
         sigma_a_rgb=(7.6827, 4.9461, 12.574), sigma_s_rgb=(1.8409, 5.7872, 0.76537),
         sigma_a_510=7.3585, sigma_s_510=3.1662,
         target_R_rgb=(0.0571, 0.1177, 0.0426), target_T_rgb=(0.0412, 0.1119, 0.0041),
@@ -442,7 +441,7 @@ LEAF_MATERIALS: dict[str, LeafMaterial] = {
         isotropic_sigma_a_510=11.154, isotropic_sigma_s_510=7.9687,
         chlorophyll_ug_cm2=37.9, prospect=_prospect(cab=37.9)),
     "beech": LeafMaterial(
-        species="beech", thickness_mm=0.14, ior=1.48, g=0.0, roughness=0.2,
+        species="beech", thickness_mm=LEAF_DIMENSIONS["beech"].lamina_mm, ior=1.48, g=0.0, roughness=0.2,
         sigma_a_rgb=(8.4581, 5.2555, 13.815), sigma_s_rgb=(2.6612, 7.0516, 0.90698),
         sigma_a_510=8.215, sigma_s_510=3.8542,
         target_R_rgb=(0.0629, 0.1266, 0.043), target_T_rgb=(0.0497, 0.122, 0.005),

@@ -34,6 +34,7 @@ import numpy as np
 
 from scenes.atomic import write_text
 from scenes.errors import CanopyError
+from scenes.leaf_dimensions import DEFAULT_LEAF_SIZE_MM
 from scenes.mesh import Mesh
 
 __all__ = ["Camera", "Sun", "Sky", "LeafQuad", "TreeInstance", "TextureSetSpec", "BarkTextureSpec", "Scene", "load_scene", "save_scene",
@@ -158,8 +159,8 @@ class LeafQuad:
     petiole: Vec3 = (0.0, 0.0, 0.0)
     axis: Vec3 = (0.0, 1.0, 0.0)
     normal: Vec3 = (0.0, 0.0, 1.0)
-    width: float = 0.08
-    length: float = 0.12
+    width: float = DEFAULT_LEAF_SIZE_MM[0] / 1000.0
+    length: float = DEFAULT_LEAF_SIZE_MM[1] / 1000.0
 
     def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(tangent +u, bitangent +v = axis, normal), orthonormal and right-handed."""

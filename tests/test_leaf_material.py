@@ -68,12 +68,12 @@ def test_scene_file_names_a_material_for_both_renderers(tmp_path):
 
 
 @pytest.mark.parametrize("bad, word", [
-    (dict(N=0.9), "N = 0.9 is outside its valid range [1, 4]"),
-    (dict(cab=-1.0), "cab = -1 is outside its valid range [0, 200]"),
-    (dict(cw=-0.01), "cw = -0.01 is outside"),
-    (dict(ant=float("nan")), "ant = nan must be a finite number"),
-    (dict(thickness_mm=0.0), "thickness_mm = 0 is outside its valid range"),
-    (dict(thickness_mm=-0.1), "thickness_mm = -0.1 is outside"),
+    (dict(N=0.9), "N = 0.9: must be at least 1"),
+    (dict(cab=-1.0), "cab = -1: must be at least 0"),
+    (dict(cw=-0.01), "cw = -0.01: must be at least"),
+    (dict(ant=float("nan")), "ant = nan: expected a finite number"),
+    (dict(thickness_mm=0.0), "thickness_mm = 0: must be at least"),
+    (dict(thickness_mm=-0.1), "thickness_mm = -0.1: must be at least"),
     (dict(thickness_mm=0.005), "cannot reach"),
 ])
 def test_bad_prospect_input_is_one_line(bad, word):
@@ -104,7 +104,7 @@ def test_material_file_out_of_range(tmp_path):
     good = save_material(LEAF_MATERIALS["broadleaf"], tmp_path / "good.toml")
     text = Path(good).read_text()
     data = tomllib.loads(text)
-    for key, value, word in (("transport_g", 1.5, "transport_g = 1.5 is outside"), ("g", 1.2, "g = 1.2 is outside"),
+    for key, value, word in (("transport_g", 1.5, "transport_g = 1.5: must be at most"), ("g", 1.2, "g = 1.2: must be at most"),
                              ("target_T_510", 0.95, "R + T must stay below 1")):
         bad = text.replace(f"{key} = {data[key]}\n", f"{key} = {value}\n")
         assert bad != text

@@ -97,14 +97,9 @@ _KEEP = 0.999  # default cutoff keeps this fraction of T for the thickest texel
 
 def texel_size_mm(textures: LeafTextureSet, size_mm=None) -> tuple[float, float]:
     """``(du, dv)`` in mm: ``size_mm`` (width, length of the texture square), else the set's own
-    ``size_mm``, else the default leaf quad of :class:`scenes.scene.LeafQuad` (0.08 x 0.12 m)."""
+    ``size_mm``, else the default leaf quad's (:meth:`scenes.textures.LeafTextureSet.nominal_size_mm`)."""
     if size_mm is None:
-        size_mm = getattr(textures, "size_mm", None)
-    if size_mm is None:
-        from scenes.scene import LeafQuad
-
-        q = LeafQuad()
-        size_mm = (q.width * 1000.0, q.length * 1000.0)
+        size_mm = textures.nominal_size_mm()
     w_mm, l_mm = float(size_mm[0]), float(size_mm[1])
     if not (w_mm > 0 and l_mm > 0):
         raise CanopyError(f"bake_hl2: size_mm = {size_mm} must be positive (width, length) in millimetres")

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from scenes.errors import CanopyError
+from scenes.leaf_dimensions import DEFAULT_LEAF_SIZE_MM
 from scenes.mesh import Mesh
-from scenes.scene import LeafQuad
 from scenes.textures import LeafGeometry, LeafTextureSet, leaf_geometry
 
 __all__ = ["volume_leaf_mesh", "volume_leaf_heights", "height_from_normals", "leaf_size_mm", "front_faces",
@@ -20,7 +20,7 @@ __all__ = ["volume_leaf_mesh", "volume_leaf_heights", "height_from_normals", "le
 DEFAULT_GRID = 256
 #: (width, length) used when a texture set does not know its size (a loaded set): the default leaf
 #: quad of :class:`scenes.scene.LeafQuad`, as the HL2 bake (``realtime.translucency.bake.texel_size_mm``)
-DEFAULT_SIZE_MM = (1000.0 * LeafQuad().width, 1000.0 * LeafQuad().length)
+DEFAULT_SIZE_MM = DEFAULT_LEAF_SIZE_MM
 #: the thinnest the volume gets at a grid corner (mm): far above the ray-offset epsilon (<= 6 um)
 MIN_THICKNESS_MM = 0.02
 
@@ -30,14 +30,8 @@ MIN_THICKNESS_MM = 0.02
 
 
 def leaf_size_mm(textures: LeafTextureSet) -> tuple[float, float]:
-    """``textures.size_mm`` or :data:`DEFAULT_SIZE_MM`."""
-    size = getattr(textures, "size_mm", None)
-    if size is None:
-        return DEFAULT_SIZE_MM
-    w, h = (float(x) for x in size)
-    if not (np.isfinite(w) and np.isfinite(h) and w > 0 and h > 0):
-        raise CanopyError(f"texture set '{textures.name}': size_mm = {size} must be two positive millimetre values")
-    return w, h
+    """``textures.size_mm`` or :data:`DEFAULT_SIZE_MM` (:meth:`scenes.textures.LeafTextureSet.nominal_size_mm`)."""
+    return textures.nominal_size_mm()
 
 
 def height_from_normals(normal: np.ndarray, texel_mm: tuple[float, float],

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from scenes.errors import CanopyError
+from scenes.leaf_dimensions import LEAF_DIMENSIONS
 
 __all__ = ["LEAF_SPECIES", "LEAF_SPECIES_SIZE_MM", "Species", "SPECIES", "species_by_name", "Stroke", "Grid",
            "Layout", "rasterise", "maple_layout", "pinnate_layout", "petiole_distance"]
@@ -131,18 +132,23 @@ class Species:
     petiole: tuple[float, float, float]
 
 
+def _dims(name: str) -> tuple[tuple[float, float], float]:
+    d = LEAF_DIMENSIONS[name]
+    return d.size_mm, d.lamina_mm
+
+
 SPECIES = {
-    "maple": Species("maple", (90.0, 120.0), 0.16, 0.5, 4.0,
+    "maple": Species("maple", *_dims("maple"), 0.5, 4.0,
                       front=(0.045, 0.105, 0.022), back=(0.090, 0.160, 0.058),
                       vein_front=(0.100, 0.160, 0.045), vein_back=(0.170, 0.215, 0.100),
                       trans=(0.042, 0.112, 0.012), trans_vein=(0.075, 0.125, 0.030),
                       petiole=(0.120, 0.095, 0.035)),
-    "beech": Species("beech", (75.0, 100.0), 0.14, 0.5, 3.0,
+    "beech": Species("beech", *_dims("beech"), 0.5, 3.0,
                       front=(0.050, 0.115, 0.024), back=(0.100, 0.170, 0.068),
                       vein_front=(0.105, 0.165, 0.050), vein_back=(0.175, 0.220, 0.110),
                       trans=(0.048, 0.122, 0.015), trans_vein=(0.080, 0.130, 0.035),
                       petiole=(0.090, 0.110, 0.040)),
-    "broadleaf": Species("broadleaf", (90.0, 120.0), 0.17, 0.5, 4.5,
+    "broadleaf": Species("broadleaf", *_dims("broadleaf"), 0.5, 4.5,
                           front=(0.055, 0.125, 0.030), back=(0.100, 0.175, 0.065),
                           vein_front=(0.130, 0.190, 0.070), vein_back=(0.180, 0.225, 0.105),
                           trans=(0.050, 0.110, 0.015), trans_vein=(0.070, 0.115, 0.032),

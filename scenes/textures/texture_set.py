@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from scenes.errors import CanopyError
+from scenes.leaf_dimensions import DEFAULT_LEAF_SIZE_MM
 from scenes.procedural import check_finite
 
 __all__ = ["LeafSide", "LeafTextureSet", "ProceduralLeaf", "uv_rows", "MAP_NAMES"]
@@ -90,6 +91,17 @@ class LeafTextureSet:
     @property
     def back(self) -> LeafSide:
         return LeafSide(self.back_albedo, self.back_normal, self.back_translucency)
+
+    def nominal_size_mm(self) -> tuple[float, float]:
+        """``size_mm``, or :data:`scenes.leaf_dimensions.DEFAULT_LEAF_SIZE_MM` (the default leaf quad) for a
+        set that does not know its size; :class:`CanopyError` for a size that is not two positive numbers."""
+        if self.size_mm is None:
+            return DEFAULT_LEAF_SIZE_MM
+        w, h = (float(x) for x in self.size_mm)
+        if not (np.isfinite(w) and np.isfinite(h) and w > 0 and h > 0):
+            raise CanopyError(f"texture set '{self.name}': size_mm = {self.size_mm} must be two positive millimetre "
+                              f"values")
+        return w, h
 
     def side(self, which: str) -> LeafSide:
         """``"front"`` or ``"back"``."""
