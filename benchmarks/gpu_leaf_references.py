@@ -17,7 +17,7 @@ from dataclasses import replace
 
 
 def main() -> None:
-    from comparison.leaf_study import (FULL_LEAF_STUDY, _direction_references, direction_tag, save_references,
+    from comparison.leaf_study import (FULL_LEAF_STUDY, direction_references, direction_tag, save_references,
                                        study_leaf)
     from reference.variant import activate
 
@@ -36,7 +36,7 @@ def main() -> None:
             print(f"stopping before direction {k}: {time.perf_counter() - t0:.0f} s of {budget:.0f}", flush=True)
             break
         t = time.perf_counter()
-        refs[direction_tag(elev, azim, side)] = _direction_references(study, textures, material, mesh, k)
+        refs[direction_tag(elev, azim, side)] = direction_references(study, textures, material, mesh, k)
         per = time.perf_counter() - t
         save_references(out, refs)
         print(f"{direction_tag(elev, azim, side)}: {per:.1f} s (total {time.perf_counter() - t0:.0f} s)", flush=True)

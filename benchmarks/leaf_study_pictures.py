@@ -16,7 +16,7 @@ from pathlib import Path
 
 from PIL import Image
 
-from comparison.leaf_study import COMPARISONS, SUMMARY_LABELS, _plots, score_key
+from comparison.leaf_study import COMPARISONS, SUMMARY_LABELS, study_plots, score_key
 
 _ROW_NAMES = {
     "hl2-510nm": "thesis: HL2 510 nm + tint",
@@ -37,7 +37,7 @@ def main() -> None:
     leaf = (json.loads((src / "metrics.json").read_text())["leaf"] if (src / "metrics.json").exists()
             else json.loads((src / "leaf_section.json").read_text()))
     m = leaf["metrics"]
-    plots = _plots(dst, leaf["rows"], leaf["slab"])
+    plots = study_plots(dst, leaf["rows"], leaf["slab"])
     for name in plots.values():
         (dst / name).rename(dst / f"leaf-{name.replace('_', '-')}")
     row = next(r for r in leaf["rows"] if r["direction"].startswith("front-e45"))

@@ -182,7 +182,7 @@ STUDIES = {"quick": QUICK_LEAF_STUDY, "full": FULL_LEAF_STUDY}
 # renders
 
 
-def _leaf_scene(textures, sun_dir, resolution: int, side_seen: str):
+def leaf_scene(textures, sun_dir, resolution: int, side_seen: str):
     """The catalogue's one-leaf scene with the texture square exactly in an orthographic view."""
     from scenes.catalogue import get_scene
     from scenes.scene import Camera, LeafQuad, Sun
@@ -201,11 +201,13 @@ def _leaf_scene(textures, sun_dir, resolution: int, side_seen: str):
     return scene
 
 
-def _realtime(textures, material, sun_dir, resolution: int, side_seen: str, **options) -> np.ndarray:
+def render_realtime_leaf(textures, material, sun_dir, resolution: int, side_seen: str, **options) -> np.ndarray:
+    """The real-time thesis shader's image of the study leaf (:func:`leaf_scene`) lit from ``sun_dir``
+    and seen from ``side_seen``; ``options`` go to :class:`realtime.forward.RenderOptions`."""
     from realtime.forward import RenderOptions, render_scene
     from realtime.shadow import ShadowSettings
 
-    scene = _leaf_scene(textures, sun_dir, resolution, side_seen)
+    scene = leaf_scene(textures, sun_dir, resolution, side_seen)
     img = render_scene(scene, camera="ortho", textures=textures, options=RenderOptions(
         leaf_shader="thesis", leaf_material=material, sky=False, ao=False, draw_branches=False,
         shadows=ShadowSettings(filter="off"), supersample=4, **options))[..., :3].astype(np.float64)
@@ -230,7 +232,8 @@ def _numpy_terms(textures, material, l: np.ndarray, hl2: dict) -> dict[str, np.n
 # scoring
 
 
-def _interior(alpha: np.ndarray) -> np.ndarray:
+def leaf_interior(alpha: np.ndarray) -> np.ndarray:
+    """The texels inside the leaf's outline, one texel in from its edge (alpha > 0.5, eroded once)."""
     from scipy.ndimage import binary_erosion
 
     return binary_erosion(alpha > 0.5, iterations=1)
@@ -358,7 +361,8 @@ def _png(path: Path, rgb: np.ndarray) -> str:
     return str(write_png(path, np.clip(rgb, 0.0, 1.0)))
 
 
-def _plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
+def study_plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
+    """The study's plots (per-direction scores, the slab check) written under ``out``: name -> file."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -444,7 +448,7 @@ def study_leaf(study: LeafStudy):
     return textures, leaf_material(study.species), volume_leaf_mesh(textures, grid=study.grid)
 
 
-def _direction_references(study: LeafStudy, textures, material, mesh, k: int) -> dict:
+def direction_references(study: LeafStudy, textures, material, mesh, k: int) -> dict:
     """The path-traced references of direction ``k``: ``{model: (mean, variance), "spp": {model: spp}}``
     for the transport medium, the multipole's and (with ``study.ablation``) the g = 0 medium. Seeded by
     the study's seed, the direction and the model, so a run elsewhere (the GPU) gives the same images
@@ -467,14 +471,14 @@ def _direction_references(study: LeafStudy, textures, material, mesh, k: int) ->
 
 
 def study_references(study: LeafStudy, *, progress=None) -> dict:
-    """Every direction's :func:`_direction_references`, keyed by :func:`direction_tag` (what
+    """Every direction's :func:`direction_references`, keyed by :func:`direction_tag` (what
     ``leaf_section(references=...)`` takes; :func:`save_references` writes it)."""
     textures, material, mesh = study_leaf(study)
     out = {}
     for k, (elev, azim, side) in enumerate(study.directions):
         if progress is not None:
             progress(f"leaf {direction_tag(elev, azim, side)}: reference", k, len(study.directions))
-        out[direction_tag(elev, azim, side)] = _direction_references(study, textures, material, mesh, k)
+        out[direction_tag(elev, azim, side)] = direction_references(study, textures, material, mesh, k)
     return out
 
 
@@ -526,7 +530,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     d = out_dir / "leaf"
     textures, material, mesh = study_leaf(study)
     hl2 = hl2_maps(textures, material, "rgb")
-    interior = _interior(textures.alpha)
+    interior = leaf_interior(textures.alpha)
     rows = []
     timings = {"reference": 0.0, "realtime": 0.0, "numpy": 0.0}
     n_dir = len(study.directions)
@@ -537,7 +541,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         if progress is not None:
             progress(f"leaf {tag}: reference", k, n_dir)
         t = time.perf_counter()
-        refs = references[tag] if references is not None else _direction_references(
+        refs = references[tag] if references is not None else direction_references(
             study, textures, material, mesh, k)
         (ref, var), (ref_mp, var_mp) = refs["transport"], refs["multipole"]
         if ref.shape[:2] != textures.alpha.shape or ref_mp.shape != ref.shape:
@@ -550,9 +554,9 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         timings["reference"] += time.perf_counter() - t
         t = time.perf_counter()
         images = {
-            "hl2-510nm": _realtime(textures, material, l, study.resolution, seen, hl2_mode="510nm"),
-            "hl2-rgb": _realtime(textures, material, l, study.resolution, seen, hl2_mode="rgb"),
-            "lambertian": _realtime(textures, material, l, study.resolution, seen, translucency_model="lambertian"),
+            "hl2-510nm": render_realtime_leaf(textures, material, l, study.resolution, seen, hl2_mode="510nm"),
+            "hl2-rgb": render_realtime_leaf(textures, material, l, study.resolution, seen, hl2_mode="rgb"),
+            "lambertian": render_realtime_leaf(textures, material, l, study.resolution, seen, translucency_model="lambertian"),
         }
         timings["realtime"] += time.perf_counter() - t
         t = time.perf_counter()
@@ -597,7 +601,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     t = time.perf_counter()
     btdf = _btdf_table(study, material)
     timings["btdf"] = time.perf_counter() - t
-    plots = _plots(d, rows, slab)
+    plots = study_plots(d, rows, slab)
     plots.update(_btdf_plot(d, btdf))
     summary = _summary(rows)
     default = next(r for r in slab["rows"] if r["kind"] == "default" and r["species"] == study.species)

@@ -15,7 +15,7 @@ from scenes.atomic import write_text
 
 __all__ = ["write_report", "render_report"]
 
-_CSS = """
+REPORT_CSS = """
 body{font-family:system-ui,sans-serif;margin:2rem;max-width:1400px;color:#222}
 h1{margin-bottom:.2rem} .pass{color:#1a7f37;font-weight:600} .fail{color:#cf222e;font-weight:600}
 table{border-collapse:collapse;margin:.5rem 0} td,th{border:1px solid #ccc;padding:.25rem .6rem;text-align:left}
@@ -32,14 +32,15 @@ figure{margin:0} figcaption{font-size:.85rem;color:#555;text-align:center}
 input[type=range]{width:512px}
 """
 
-_JS = """
+REPORT_JS = """
 function slide(el){const c=el.closest('.exp').querySelector('.top');c.style.clipPath='inset(0 '+(100-el.value)+'% 0 0)';}
 function toggle(btn){const e=btn.closest('.exp');const t=e.querySelector('.top');const r=e.querySelector('input[type=range]');
  r.value=(r.value>50)?0:100;slide(r);}
 """
 
 
-def _fmt(v) -> str:
+def format_value(v) -> str:
+    """A metric value for a report table cell."""
     if isinstance(v, str):
         return v
     if v is None:
@@ -55,11 +56,11 @@ def render_report(data: dict) -> str:
     timing_rows = "".join(f"<tr><th>{e(k)}</th><td class=num>{v:.2f} s</td></tr>" for k, v in data["timings_s"].items())
     summary_rows = "".join(
         f"<tr><td><a href='#{e(n)}'>{e(n)}</a></td><td>{'<span class=pass>pass</span>' if x['passed'] else '<span class=fail>fail</span>'}</td>"
-        + "".join(f"<td class=num>{_fmt(x['metrics'].get(m))}</td>" for m in ("relmse", "psnr_ldr", "ssim_ldr", "flip_ldr"))
+        + "".join(f"<td class=num>{format_value(x['metrics'].get(m))}</td>" for m in ("relmse", "psnr_ldr", "ssim_ldr", "flip_ldr"))
         + "</tr>" for n, x in data["experiments"].items())
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'>",
-        f"<title>Canopy validation: {e(data['suite'])}</title><style>{_CSS}</style><script>{_JS}</script></head><body>",
+        f"<title>Canopy validation: {e(data['suite'])}</title><style>{REPORT_CSS}</style><script>{REPORT_JS}</script></head><body>",
         f"<h1>{e(data.get('title', 'Canopy validation — suite'))} <code>{e(data['suite'])}</code>: {verdict}</h1>",
         "<p>" + e(data.get("intro", "Real-time renders (moderngl) measured against Mitsuba 3 path-traced references of "
                   "the same scene. Images are linear HDR in the EXR files; the PNGs are tone mapped with one scale per "
@@ -79,7 +80,7 @@ def render_report(data: dict) -> str:
             if th:
                 failed = any(f.startswith(metric + " ") for f in x["failures"])
                 ok = "<span class=fail>fail</span>" if failed else "<span class=pass>pass</span>"
-            rows.append(f"<tr><td>{e(metric)}</td><td class=num>{_fmt(value)}</td><td>{e(bound)}</td><td>{ok}</td></tr>")
+            rows.append(f"<tr><td>{e(metric)}</td><td class=num>{format_value(value)}</td><td>{e(bound)}</td><td>{ok}</td></tr>")
         maps = "".join(
             f"<figure><img src='{e(img[k])}' alt='{e(k)}'><figcaption>{e(k[:-4].replace('_', ' '))}</figcaption></figure>"
             for k in img if k.endswith("_png") and k not in ("reference_png", "realtime_png"))
@@ -107,7 +108,7 @@ def render_report(data: dict) -> str:
     if anim:
         status = "<span class=pass>pass</span>" if anim["passed"] else "<span class=fail>FAIL</span>"
         rows = "".join(
-            f"<tr><td>{e(k)}</td><td class=num>{_fmt(v)}</td><td>"
+            f"<tr><td>{e(k)}</td><td class=num>{format_value(v)}</td><td>"
             + e(" and ".join(f"{'≤' if b == 'max' else '≥'} {x:g}" for b, x in anim["thresholds"].get(k, {}).items()) or "reported")
             + "</td></tr>" for k, v in anim["metrics"].items())
         strips = "".join(f"<figure><img src='{e(p)}' style='max-width:100%'><figcaption>{e(k[:-4].replace('_', ' '))} "
@@ -130,7 +131,7 @@ calls lit and the other shadowed. Threshold: {e(json.dumps(vis['thresholds']))}.
     aop = data.get("ao_probes")
     if aop:
         status = "<span class=pass>pass</span>" if aop["passed"] else "<span class=fail>FAIL</span>"
-        rows = "".join(f"<tr><td>{e(k)}</td><td class=num>{_fmt(v)}</td></tr>" for k, v in aop["metrics"].items())
+        rows = "".join(f"<tr><td>{e(k)}</td><td class=num>{format_value(v)}</td></tr>" for k, v in aop["metrics"].items())
         figs = "".join(f"<figure><img src='{e(p)}' style='max-width:100%'></figure>" for p in aop["images"].values())
         parts.append(f"""<div class=exp id=ao-probes><h2>AO against irradiance probes — {status}</h2>
 <p>The sky-plus-indirect irradiance at seeded vertices of tree-dense-ci: the real-time AO x E_sky(n) and the
@@ -139,13 +140,13 @@ relative error below the baseline's. Failures: {e('; '.join(aop['failures']) or 
 <table><tr><th>metric</th><th>value</th></tr>{rows}</table>{figs}</div>""")
     leaf = data.get("leaf")
     if leaf:
-        parts.append(_leaf_html(leaf))
+        parts.append(leaf_html(leaf))
     parts.append(f"<details><summary>metrics.json</summary><pre>{e(json.dumps(data, indent=2))}</pre></details>")
     parts.append("</body></html>")
     return "\n".join(parts)
 
 
-def _leaf_html(leaf: dict) -> str:
+def leaf_html(leaf: dict) -> str:
     """The leaf study (comparison.leaf_study): decomposition table, per-direction rows, plots, slab."""
     from comparison.leaf_study import COMPARISONS, SUMMARY_LABELS, score_key
 
@@ -157,12 +158,12 @@ def _leaf_html(leaf: dict) -> str:
                                               "mean luminance ratio (median)"))
     drows = "".join(
         f"<tr><td>{e(name)}{'' if against == 'reference' else ' (against ' + e(against) + ')'}</td>"
-        + "".join(f"<td class=num>{_fmt(m.get(SUMMARY_LABELS[score_key(key, against)] + ' ' + k))}</td>"
+        + "".join(f"<td class=num>{format_value(m.get(SUMMARY_LABELS[score_key(key, against)] + ' ' + k))}</td>"
                   for k in ("relmse_mean", "flip_ldr_mean", "ciede2000_mean_mean", "within_3pct_mean",
                             "luminance_ratio_median"))
         + "</tr>" for name, key, against in COMPARISONS
         if m.get(SUMMARY_LABELS[score_key(key, against)] + " relmse_mean") is not None)
-    th_rows = "".join(f"<tr><td>{e(k)}</td><td class=num>{_fmt(m.get(k))}</td><td>"
+    th_rows = "".join(f"<tr><td>{e(k)}</td><td class=num>{format_value(m.get(k))}</td><td>"
                       + e(" and ".join(f"{'≤' if b == 'max' else '≥'} {x:g}" for b, x in v.items())) + "</td></tr>"
                       for k, v in leaf["thresholds"].items())
     dir_rows = []
@@ -171,7 +172,7 @@ def _leaf_html(leaf: dict) -> str:
         imgs = "".join(f"<figure><img class=px src='{e(r['images'][k])}'><figcaption>{e(k)}</figcaption></figure>"
                        for k in ("reference", "reference-multipole", "reference-isotropic", "hl2-510nm", "hl2-510nm_relerr", "hl2-510nm_flip", "multipole",
                                  "multipole_relerr", "lambertian_relerr") if k in r["images"])
-        nums = " · ".join(f"{e(k)}: relMSE {_fmt(v['relmse'])}, FLIP {_fmt(v['flip_ldr'])}, ΔE {_fmt(v['ciede2000_mean'])}, "
+        nums = " · ".join(f"{e(k)}: relMSE {format_value(v['relmse'])}, FLIP {format_value(v['flip_ldr'])}, ΔE {format_value(v['ciede2000_mean'])}, "
                           f"within 3 % {v['within_3pct']:.1%}, ratio {v['luminance_ratio']:.2f}"
                           for k, v in sc.items())
         ceil = sc["hl2-510nm"].get("within_3pct_noise_ceiling")
@@ -194,7 +195,7 @@ irradiance from {st['directions']} directions; reference: volume leaf (grid {st[
 {e(st['estimator'])} estimator, medium {e(st.get('reference_medium', 'transport'))}. Each row compares one approximation (thesis section 3.5; decomposition (a)-(d) in
 comparison/leaf_study.py). "Area within 3 %": leaf texels whose transmitted luminance is within 3 % of the
 reference (thesis section 3.5.3's claim); the noise ceiling is what a perfect model would score against this
-reference's Monte Carlo noise (mean {_fmt(m.get('noise_ceiling_mean'))}). Failures: {e('; '.join(leaf['failures']) or 'none')}.</p>
+reference's Monte Carlo noise (mean {format_value(m.get('noise_ceiling_mean'))}). Failures: {e('; '.join(leaf['failures']) or 'none')}.</p>
 <table><tr>{head}</tr>{drows}</table>
 <h3>Thresholds</h3><table><tr><th>metric</th><th>value</th><th>bound</th></tr>{th_rows}</table>
 <h3>Error against sun elevation</h3><div class=row>{plots}</div>

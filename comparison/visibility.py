@@ -22,7 +22,7 @@ from scenes.colour import luminance
 __all__ = ["visibility_table"]
 
 
-def _flat_bark(bark):
+def flat_bark(bark):
     """``bark`` with its mean albedo everywhere, flat normals and a flat height field."""
     h, w = bark.resolution
     normal = np.zeros((h, w, 3), np.float32)
@@ -42,7 +42,7 @@ def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *,
     scene = get_scene(scene_name)
     scene.cameras[camera] = replace(scene.camera(camera), width=size, height=size)
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
-    bark = _flat_bark(scene.bark_texture_set())
+    bark = flat_bark(scene.bark_texture_set())
     base = dict(supersample=supersample, sky=False, ao=False)
     unshadowed = render_scene(scene, camera=camera, textures=textures, bark_textures=bark,
                               options=RenderOptions(shadows=ShadowSettings(filter="off"), **base))

@@ -101,10 +101,10 @@ def bench_configs(*, experiments=EXPERIMENTS, tree_counts=(1, 4, 16, 100), resol
 
 
 def _scene(tree: str, n_trees: int) -> Scene:
-    from scenes.catalogue import _tree_scene, grove
+    from scenes.catalogue import grove, tree_scene
 
     if n_trees == 1:
-        return _tree_scene(tree)
+        return tree_scene(tree)
     side = int(round(np.sqrt(n_trees)))
     if side * side != n_trees:
         raise CanopyError(f"{n_trees} trees: the grove is a square grid; use 1, 4, 16, 100, ...")

@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from scenes.errors import CanopyError
+from scenes.imageio import write_png_u8
 from scenes.scene import Camera
 
 __all__ = ["CameraKey", "CameraPath", "CameraRecorder", "INTERPOLATIONS", "PATH_FORMAT", "PATH_VERSION",
@@ -429,16 +430,6 @@ class CameraRecorder:
         self._since_key = 0.0
 
 
-def _write_png_u8(path: Path, rgb: np.ndarray) -> Path:
-    import imageio.v3 as iio
-
-    from scenes.atomic import atomic_path
-
-    with atomic_path(path) as tmp:
-        iio.imwrite(tmp, np.ascontiguousarray(rgb), extension=".png")
-    return path
-
-
 def render_sequence(scene, path, out_dir: str | os.PathLike, fps: float = 30.0, width: int = 640,
                     height: int = 360, settings=None, *, render_options=None, textures=None,
                     pattern: str = "frame_{:05d}.png", progress: Callable[[int, int], None] | None = None,
@@ -472,7 +463,7 @@ def render_sequence(scene, path, out_dir: str | os.PathLike, fps: float = 30.0, 
     try:
         for k, t in enumerate(times):
             frame = pipeline.render(path.sample(float(t), width=width, height=height), dt=1.0 / float(fps))
-            written.append(_write_png_u8(out_dir / pattern.format(k), frame.ldr()))
+            written.append(write_png_u8(out_dir / pattern.format(k), frame.ldr()))
             if progress is not None:
                 progress(k + 1, len(times))
     finally:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,26 +31,47 @@ import numpy as np
 from scenes.errors import CanopyError
 from scenes.scene import BarkTextureSpec, Camera, LeafQuad, Scene, Sky, Sun, TextureSetSpec, TreeInstance, load_scene
 
-__all__ = ["scene_names", "get_scene", "register_scene"]
-
-_BUILDERS: dict[str, Callable[[], Scene]] = {}
+__all__ = ["scene_names", "get_scene", "register_scene", "scene_summary", "tree_scene", "grove", "TREE_BARK"]
 
 
-def register_scene(name: str):
+@dataclass(frozen=True)
+class _Entry:
+    build: Callable[[], Scene]
+    cameras: tuple[str, ...]
+    description: str
+
+
+_BUILDERS: dict[str, _Entry] = {}
+
+
+def register_scene(name: str, *, cameras: tuple[str, ...], description: str):
+    """Register the builder of catalogue scene ``name``; ``cameras`` and ``description`` are what
+    :func:`scene_summary` reports without building the scene (so they must match what it builds)."""
     def deco(fn: Callable[[], Scene]) -> Callable[[], Scene]:
-        _BUILDERS[name] = fn
+        _BUILDERS[name] = _Entry(fn, tuple(cameras), description)
         return fn
 
     return deco
 
 
-@register_scene("leaf")
+def scene_summary(name: str) -> tuple[tuple[str, ...], str]:
+    """``(camera names, description)`` of a catalogue scene, without building it (no tree is generated)."""
+    if name not in _BUILDERS:
+        raise CanopyError(f"unknown scene '{name}'; known scenes: {', '.join(scene_names())}")
+    entry = _BUILDERS[name]
+    return entry.cameras, entry.description
+
+
+_LEAF_DESCRIPTION = "One broad leaf under a sun and a constant sky (front-lit, back-lit and grazing cameras)."
+
+
+@register_scene("leaf", cameras=("front-lit", "back-lit", "grazing"), description=_LEAF_DESCRIPTION)
 def _leaf() -> Scene:
     leaf = LeafQuad(petiole=(0.0, 0.0, 0.0), axis=(0.0, 1.0, 0.0), normal=(0.0, 0.0, 1.0), width=0.09, length=0.12)
     centre = (0.0, 0.06, 0.0)
     return Scene(
         name="leaf",
-        description="One broad leaf under a sun and a constant sky (front-lit, back-lit and grazing cameras).",
+        description=_LEAF_DESCRIPTION,
         cameras={
             "front-lit": Camera(position=(0.05, 0.08, 0.32), target=centre, up=(0, 1, 0), fov_y_deg=27.0),
             "back-lit": Camera(position=(-0.04, 0.07, -0.32), target=centre, up=(0, 1, 0), fov_y_deg=27.0),
@@ -72,10 +94,18 @@ def _bark(tree: str) -> BarkTextureSpec:
     return BarkTextureSpec(procedural=True, species=TREE_BARK.get(tree, "oak"), seed=1, resolution=512, repeat=4)
 
 
-_TREE_SUN = Sun(direction=(0.45, 0.8, 0.4), irradiance=(3.0, 2.85, 2.6))
-#: the thesis lights its trees with the Preetham sky at turbidity 3 (section 6.3.5), rescaled so that the
-#: coupled sun gives about 3 W m^-2 per channel, the leaf scene's sun
-_TREE_SKY = Sky(model="preetham", turbidity=3.0, scale=0.025)
+def _tree_sun() -> Sun:
+    """The sun of the tree scenes (a new object per scene: the viewer edits a scene's sun in place)."""
+    return Sun(direction=(0.45, 0.8, 0.4), irradiance=(3.0, 2.85, 2.6))
+
+
+def _tree_sky() -> Sky:
+    """The thesis lights its trees with the Preetham sky at turbidity 3 (section 6.3.5), rescaled so that
+    the coupled sun gives about 3 W m^-2 per channel, the leaf scene's sun (a new object per scene)."""
+    return Sky(model="preetham", turbidity=3.0, scale=0.025)
+
+
+_TREE_CAMERAS = ("far", "near", "inside")
 
 
 def _tree_cameras(lo: np.ndarray, hi: np.ndarray, *, width: int = 512, height: int = 512) -> dict[str, Camera]:
@@ -97,22 +127,29 @@ def _tree_cameras(lo: np.ndarray, hi: np.ndarray, *, width: int = 512, height: i
             "inside": cam(inside_pos, inside_pos + np.array([-0.3, 1.0, -0.2]), 75.0)}
 
 
-def _tree_scene(tree: str, *, name: str | None = None, description: str = "") -> Scene:
+def _tree_description(tree: str) -> str:
+    return f"One generated tree ({tree}) under a sun and a Preetham sky."
+
+
+def tree_scene(tree: str, *, name: str | None = None, description: str = "") -> Scene:
+    """The catalogue scene of one generated tree (:func:`scenes.assets.load_tree`): the sun, the sky,
+    the ``far``, ``near`` and ``inside`` cameras and the bark of the bundled tree scenes."""
     from scenes.assets import load_tree
 
     asset = load_tree(tree)
     lo, hi = asset.bbox()
-    return Scene(name=name or tree, description=description or f"One generated tree ({tree}) under a sun and a constant sky.",
-                 cameras=_tree_cameras(lo, hi), default_camera="far", sun=_TREE_SUN, sky=_TREE_SKY,
+    return Scene(name=name or tree, description=description or _tree_description(tree),
+                 cameras=_tree_cameras(lo, hi), default_camera="far", sun=_tree_sun(), sky=_tree_sky(),
                  trees=[TreeInstance(tree=tree)], bark_textures=_bark(tree),
                  leaf_textures=TextureSetSpec(procedural=True, species=asset.leaf_texture, seed=1, resolution=1024)).validate()
 
 
 for _tree in ("tree-dense", "tree-sparse", "tree-dense-ci", "tree-sparse-ci"):
-    register_scene(_tree)(lambda _tree=_tree: _tree_scene(_tree))
+    register_scene(_tree, cameras=_TREE_CAMERAS, description=_tree_description(_tree))(
+        lambda _tree=_tree: tree_scene(_tree))
 
 
-@register_scene("branch")
+@register_scene("branch", cameras=("front", "below"), description="One twig of tree-dense with its leaves.")
 def _branch() -> Scene:
     from scenes.assets import load_tree, subtree
 
@@ -130,7 +167,7 @@ def _branch() -> Scene:
             "below": Camera(position=(0.1 * d, -0.9 * d, 0.45 * d), target=(0.0, 0.0, 0.0), fov_y_deg=40.0,
                             width=512, height=512)}
     return Scene(name="branch", description=f"Twig {twig} of tree-dense with its leaves.", cameras=cams,
-                 default_camera="front", sun=_TREE_SUN, sky=_TREE_SKY, trees=[inst], bark_textures=_bark("tree-dense"),
+                 default_camera="front", sun=_tree_sun(), sky=_tree_sky(), trees=[inst], bark_textures=_bark("tree-dense"),
                  leaf_textures=TextureSetSpec(procedural=True, species=full.leaf_texture, seed=1, resolution=1024)).validate()
 
 
@@ -156,12 +193,13 @@ def grove(n: int = 3, *, tree: str = "tree-dense-ci", seed: int = 6041, spacing:
     h = float(hi[1] - lo[1])
     glo, ghi = np.array([-0.5 * extent, 0.0, -0.5 * extent]), np.array([0.5 * extent, 1.2 * h, 0.5 * extent])
     return Scene(name=f"grove-{n}", description=f"A {n} x {n} grid of {tree} instances (jittered, seed {seed}).",
-                 cameras=_tree_cameras(glo, ghi), default_camera="far", sun=_TREE_SUN, sky=_TREE_SKY, trees=trees,
+                 cameras=_tree_cameras(glo, ghi), default_camera="far", sun=_tree_sun(), sky=_tree_sky(), trees=trees,
                  bark_textures=_bark(tree),
                  leaf_textures=TextureSetSpec(procedural=True, species="broadleaf", seed=1, resolution=1024)).validate()
 
 
-register_scene("grove")(lambda: grove(3))
+register_scene("grove", cameras=_TREE_CAMERAS,
+               description="grove or grove-N: an N x N grid of tree instances (default 3)")(lambda: grove(3))
 
 
 def scene_names() -> list[str]:
@@ -171,7 +209,7 @@ def scene_names() -> list[str]:
 def get_scene(name_or_path: str) -> Scene:
     """A catalogue scene by name (``grove-N`` for any N), or a scene loaded from a ``.toml`` path."""
     if name_or_path in _BUILDERS:
-        return _BUILDERS[name_or_path]()
+        return _BUILDERS[name_or_path].build()
     m = re.fullmatch(r"grove-(\d+)", name_or_path)
     if m:
         return grove(int(m.group(1)))

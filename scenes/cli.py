@@ -17,13 +17,11 @@ _NAME = typer.Argument(..., help="scene name (see 'canopy scene list') or path t
 @app.command("list")
 def list_scenes() -> None:
     """List the catalogue's scenes and their cameras."""
-    from scenes.catalogue import _BUILDERS, scene_names
+    from scenes.catalogue import scene_names, scene_summary
 
     for name in scene_names():
-        doc = {"grove": "grove or grove-N: an N x N grid of tree instances (default 3)"}.get(name)
-        if doc is None:
-            scene = _BUILDERS[name]()
-            doc = f"cameras: {', '.join(scene.cameras)} — {scene.description}"
+        cameras, description = scene_summary(name)
+        doc = description if name == "grove" else f"cameras: {', '.join(cameras)} — {description}"
         typer.echo(f"{name:16s} {doc}")
 
 

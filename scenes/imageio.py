@@ -26,6 +26,7 @@ from scenes.atomic import atomic_path
 from scenes.errors import CanopyError
 
 __all__ = [
+    "write_png_u8",
     "write_exr",
     "read_exr_channels",
     "read_exr",
@@ -130,7 +131,6 @@ def write_png(path: str | os.PathLike, image: np.ndarray, *, encode_srgb: bool =
 
     Alpha (the 4th channel, or the 2nd of a 2-channel image) is written linearly.
     """
-    import imageio.v3 as iio
 
     path = Path(path)
     a = _as_image(image, path)
@@ -145,10 +145,17 @@ def write_png(path: str | os.PathLike, image: np.ndarray, *, encode_srgb: bool =
         out = out.copy()
         out[..., :colour_channels] = srgb_encode(out[..., :colour_channels])
     u8 = np.round(out * 255.0).astype(np.uint8)
-    if c == 1:
-        u8 = u8[..., 0]
+    return write_png_u8(path, u8[..., 0] if c == 1 else u8)
+
+
+def write_png_u8(path: str | os.PathLike, pixels: np.ndarray) -> Path:
+    """Write 8-bit pixels as they are (H x W or H x W x C uint8, already display-encoded) to a PNG,
+    atomically (:mod:`scenes.atomic`)."""
+    import imageio.v3 as iio
+
+    path = Path(path)
     with atomic_path(path) as tmp:
-        iio.imwrite(tmp, u8, extension=".png")
+        iio.imwrite(tmp, np.ascontiguousarray(pixels), extension=".png")
     return path
 
 

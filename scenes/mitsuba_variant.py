@@ -14,8 +14,8 @@ the process aborts ("LLVM ERROR: Cannot select ... fminimum"). So:
    ``CANOPY_MITSUBA_VARIANT`` environment variable, else the first working one of
    cuda_ad_rgb, llvm_ad_rgb, scalar_rgb.
 
-:func:`activate` does all of this and sets the variant; every command that renders or bakes calls it
-(``reference.variant.activate`` adds the reference's Python plugins on top). It lives in ``scenes``
+:func:`activate_variant` does all of this and sets the variant; every command that renders or bakes
+calls it (``reference.variant.activate`` adds the reference's Python plugins on top). It lives in ``scenes``
 because both sides use Mitsuba: the reference renders with it, the real-time bakes cast rays with it.
 """
 
@@ -39,7 +39,7 @@ from scenes.cache import cache_dir, cache_entry_path, can_store
 from scenes.errors import CanopyError
 
 __all__ = ["VARIANT_ORDER", "ENV_VARIANT", "ProbeResult", "Detection", "find_libllvm", "configure_llvm",
-           "cache_dir", "probe_variant", "detect", "choose_variant", "check_variant_name", "activate",
+           "cache_dir", "probe_variant", "detect", "choose_variant", "check_variant_name", "activate_variant",
            "active_variant"]
 
 VARIANT_ORDER = ("cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
@@ -245,8 +245,9 @@ def choose_variant(variant: str | None = None, *, detection: Detection | None = 
     return working[0]
 
 
-def activate(variant: str | None = None) -> str:
-    """Find libLLVM, choose a working variant and set it in this process; returns its name.
+def activate_variant(variant: str | None = None) -> str:
+    """Find libLLVM, choose a working variant and set it in this process; returns its name. (No plugins:
+    :func:`reference.variant.activate` registers the reference's BSDFs too.)
 
     Falls back to scalar_rgb with a one-line message on stderr when llvm is unavailable.
     """

@@ -359,4 +359,4 @@ def test_needs_a_variant():
             "m = Mesh(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 3)))\n"
             "try:\n    bake_ao(m, m, None)\nexcept CanopyError as e:\n    print('ERR', e)\n")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert "ERR" in out.stdout and "scenes.mitsuba_variant.activate()" in out.stdout, out.stderr
+    assert "ERR" in out.stdout and "scenes.mitsuba_variant.activate_variant()" in out.stdout, out.stderr

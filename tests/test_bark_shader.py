@@ -27,7 +27,7 @@ SIZE = 64
 QUAD_M = 0.4
 
 
-def _texel_grid(n=RES):
+def texel_grid(n=RES):
     u = (np.arange(n) + 0.5) / n
     v = 1.0 - (np.arange(n) + 0.5) / n          # row 0 = top = v near 1
     return np.meshgrid(u, v)
@@ -35,7 +35,7 @@ def _texel_grid(n=RES):
 
 def smooth_bark(*, depth_mm=12.0, tile_mm=100.0) -> BarkTextureSet:
     """Smooth, valid maps (unit normals, albedo and height in [0, 1]); parallax scale 0.12 uv."""
-    uu, vv = _texel_grid()
+    uu, vv = texel_grid()
     tau = 2 * np.pi
     albedo = np.stack([0.25 + 0.10 * np.sin(tau * uu + 0.3) + 0.06 * np.cos(tau * vv),
                        0.22 + 0.08 * np.sin(tau * vv + 1.1) + 0.05 * np.cos(tau * uu),
@@ -125,11 +125,12 @@ def render(monkeypatch, quad, scene, bark, *, ao=None, **options):
                         options=RenderOptions(**opts))
 
 
-def twin(quad, scene, bark, *, mode="parallax", ao=1.0):
+def twin(quad, scene, bark, *, mode="parallax", ao=1.0, sky=True):
+    """realtime.bark_shading's image of ``quad`` (the NumPy twin of bark.frag.glsl); ``sky=False``: sun only."""
     cam = scene.camera("test")
     x, uv = quad.pixels(cam)
     P = x.reshape(-1, 3)
-    model, L = scene.sky_ambient()
+    model, L = scene.sky_ambient() if sky else (0, (0.0, 0.0, 0.0))
     out = bark_shading.shade_bark(
         normal=np.broadcast_to(quad.N, P.shape), tangent=np.broadcast_to(np.append(quad.T, quad.w), (len(P), 4)),
         world=P, uv=uv.reshape(-1, 2), camera_pos=cam.position, sun_dir=scene.sun.unit_direction(),
@@ -208,7 +209,7 @@ def test_parallax_shifts_raised_bark_towards_the_viewer(monkeypatch, h):
     plane (as a real relief above the plane would), a furrow towards it; h = 1/2 (mid-relief) does not
     move. The measured edge must lie on the predicted side, within a fifth of a pixel of the prediction."""
     quad = Quad(tilt_deg=0.0)
-    uu, _ = _texel_grid()
+    uu, _ = texel_grid()
     albedo = np.where((uu < 0.5)[..., None], [0.05, 0.05, 0.05], [0.40, 0.35, 0.30]).astype(np.float32)
     cam = camera_towards(quad, quad.N + 1.0 * quad.T)   # the eye on the +u side, 45 degrees off the normal
     scene = scene_for(cam, sun=tuple(quad.N))

@@ -9,7 +9,7 @@ import pytest
 
 from scenes.assets import load_tree, scene_assets, scene_info
 from scenes.cache import cache_dir
-from scenes.catalogue import get_scene, scene_names
+from scenes.catalogue import get_scene, scene_names, scene_summary
 from scenes.errors import CanopyError
 
 
@@ -19,6 +19,19 @@ def test_catalogue_has_the_issue_scenes():
         scene = get_scene(name)
         assert {"far", "near", "inside"} <= set(scene.cameras)
     assert {"front-lit", "back-lit"} <= set(get_scene("leaf").cameras)
+
+
+def test_summary_lists_the_cameras_each_scene_builds():
+    """``canopy scene list`` reads scene_summary (no tree is built); it must match the built scenes."""
+    for name in ("leaf", "branch", "tree-dense-ci", "tree-sparse-ci", "grove"):
+        cameras, description = scene_summary(name)
+        scene = get_scene(name)
+        assert cameras == tuple(scene.cameras) and description
+    assert scene_summary("leaf")[1] == get_scene("leaf").description
+    a, b = get_scene("tree-dense-ci"), get_scene("tree-sparse-ci")
+    assert a.sun is not b.sun and a.sky is not b.sky   # per scene: editing one leaves the others alone
+    with pytest.raises(CanopyError, match="unknown scene"):
+        scene_summary("no-such-scene")
 
 
 def test_tree_info_counts():

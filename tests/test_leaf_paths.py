@@ -112,14 +112,14 @@ def test_transmitted_radiance_rejects_unlit_directions(small_leaf):
 def test_orthographic_camera_one_texel_per_pixel(small_leaf):
     """The leaf study's real-time view covers the texture square exactly, from both sides: the rendered
     coverage is the texture's alpha mask, texel for texel, in texture layout."""
-    from comparison.leaf_study import _realtime
+    from comparison.leaf_study import render_realtime_leaf
 
     from scipy.ndimage import binary_dilation, binary_erosion
 
     mask = small_leaf.alpha > 0.5
     inside, outside = binary_erosion(mask), ~binary_dilation(mask)
     for side_seen, sun in (("front", (0.0, 0.6, -0.8)), ("back", (0.3, 0.0, 0.95))):
-        img = _realtime(small_leaf, "broadleaf", np.asarray(sun), 24, side_seen)
+        img = render_realtime_leaf(small_leaf, "broadleaf", np.asarray(sun), 24, side_seen)
         lit = img[..., 1] > 0
         assert lit[inside].all() and not lit[outside].any(), side_seen
         assert not (lit[::-1][inside].all() and not lit[::-1][outside].any())  # the layout is not symmetric
@@ -132,7 +132,7 @@ def test_orthographic_camera_one_texel_per_pixel(small_leaf):
     mask = cut.alpha > 0.5
     inside, outside = binary_erosion(mask), ~binary_dilation(mask)
     for side_seen, sun in (("front", (0.0, 0.6, -0.8)), ("back", (0.3, 0.0, 0.95))):
-        lit = _realtime(cut, "broadleaf", np.asarray(sun), 24, side_seen)[..., 1] > 0
+        lit = render_realtime_leaf(cut, "broadleaf", np.asarray(sun), 24, side_seen)[..., 1] > 0
         assert lit[inside].all() and not lit[outside].any(), side_seen
 
 

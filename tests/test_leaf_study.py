@@ -10,7 +10,7 @@ import numpy as np
 
 def test_leaf_section_small(mitsuba_variant, tmp_path):
     from comparison.leaf_study import COMPARISONS, QUICK_LEAF_STUDY, leaf_section, score_key
-    from comparison.report import _leaf_html
+    from comparison.report import leaf_html
 
     study = replace(QUICK_LEAF_STUDY, resolution=16, spp=128, grid=32,
                     directions=((50.0, 10.0, "front"), (35.0, 200.0, "back")), slab_thickness_mm=(0.17,),
@@ -34,5 +34,5 @@ def test_leaf_section_small(mitsuba_variant, tmp_path):
     assert "HG g = 0.9" in sec["study"]["reference_medium"]
     assert "thesis_g0_reference relmse_mean" in m
     assert len(sec["btdf"]["rows"]) == 1 and sec["btdf"]["rows"][0]["T"] > 0
-    html = _leaf_html(sec)
+    html = leaf_html(sec)
     assert "per-direction multipole" in html and "noise ceiling" in html and "g = 0 reference" in html

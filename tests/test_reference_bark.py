@@ -11,13 +11,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from realtime import bark_shading, forward
+from realtime import forward
 from realtime.forward import RenderOptions, render_scene
 from realtime.shadow import ShadowSettings
 from reference.scene_dict import encode_normal_map
 from scenes.bark import BarkTextureSet
 from tests.helpers import uniform_textures
-from tests.test_bark_shader import RES, Quad, _texel_grid, camera_towards, scene_for
+from tests.test_bark_shader import RES, Quad, camera_towards, scene_for, texel_grid, twin
 
 
 def _constant_bark(normal, albedo=(0.3, 0.25, 0.2)) -> BarkTextureSet:
@@ -37,20 +37,6 @@ def _mitsuba(monkeypatch, quad, scene, bark, spp=16):
     d = sd.mitsuba_scene_dict(scene, camera="test", textures=uniform_textures(), max_depth=2, sky=False,
                               bark_textures=bark)
     return np.asarray(mi.render(mi.load_dict(d), spp=spp, seed=1), dtype=np.float64)
-
-
-def _twin(quad, scene, bark):
-    cam = scene.camera("test")
-    x, uv = quad.pixels(cam)
-    P = x.reshape(-1, 3)
-    out = bark_shading.shade_bark(
-        normal=np.broadcast_to(quad.N, P.shape), tangent=np.broadcast_to(np.append(quad.T, quad.w), (len(P), 4)),
-        world=P, uv=uv.reshape(-1, 2), camera_pos=cam.position, sun_dir=scene.sun.unit_direction(),
-        sun_irradiance=scene.sun_irradiance(), albedo=lambda st: bark_shading.sample_bilinear(bark.albedo, st),
-        normal_map=lambda st: bark_shading.sample_bilinear(bark.normal, st),
-        height=lambda st: bark_shading.sample_bilinear(bark.height, st)[:, 0], parallax_scale=bark.parallax_scale,
-        mode="normal", repeat=scene.bark_textures.repeat)
-    return out.reshape(x.shape), uv
 
 
 def conty_shadowing(cos_d, cos_l):
@@ -92,7 +78,7 @@ def test_mitsuba_normal_map_frame_is_the_realtime_frame(monkeypatch, mitsuba_var
     scene = scene_for(camera_towards(quad, view), sun=tuple(sun))
     bark = _constant_bark(normal)
     img = _mitsuba(monkeypatch, quad, scene, bark)
-    ref, uv = _twin(quad, scene, bark)
+    ref, uv = twin(quad, scene, bark, mode="normal", sky=False)
     side = 1.0 if view @ quad.N > 0 else -1.0                 # inside: the mirrored frame
     nt = np.asarray(normal) / np.linalg.norm(normal)
     n = nt[0] * quad.T + nt[1] * quad.B + side * nt[2] * quad.N
@@ -105,14 +91,14 @@ def test_mitsuba_normal_map_frame_is_the_realtime_frame(monkeypatch, mitsuba_var
     assert m.sum() > 300
     np.testing.assert_allclose(img[m][:, :3], G * ref[m], rtol=1e-4, atol=1e-6)
     for flip in [f for f, c in (((-1, 1, 1), nt[0]), ((1, -1, 1), nt[1])) if c != 0]:
-        wrong, _ = _twin(quad, scene, _constant_bark(np.multiply(normal, flip)))
+        wrong, _ = twin(quad, scene, _constant_bark(np.multiply(normal, flip)), mode="normal", sky=False)
         assert np.abs(wrong[m] - ref[m]).max() > 0.05 * ref[m].max(), flip
 
 
 def test_albedo_texture_orientation_and_repeat_match_the_gl_side(monkeypatch, mitsuba_variant):
     """Four quadrant colours, two tiles per uv unit: at pixels well inside a quadrant, Mitsuba, the GL
     branch pass and the closed form R_quadrant / pi E N.l agree (v up, rows stored top first)."""
-    uu, vv = _texel_grid()
+    uu, vv = texel_grid()
     colours = np.array([[0.05, 0.30, 0.10], [0.40, 0.10, 0.05], [0.10, 0.10, 0.45], [0.35, 0.35, 0.30]])
     quadrant = (uu >= 0.5).astype(int) + 2 * (vv >= 0.5).astype(int)
     flat = np.zeros((RES, RES, 3), np.float32)

@@ -28,8 +28,8 @@ REFERENCE_VERSION = 1
 LEAF_SCENE = "leaf-study"   # comparison.tune.leaf.LEAF_SCENE (kept here to avoid the import)
 
 
-def _flat_bark(scene):
-    from comparison.visibility import _flat_bark as flat
+def flat_bark(scene):
+    from comparison.visibility import flat_bark as flat
 
     return flat(scene.bark_texture_set())
 
@@ -89,7 +89,7 @@ def reference_image(spec: TuneSpec, view: View, *, progress=None) -> np.ndarray:
         scene = _scene_for(view)
         textures = texture_set_for(scene.leaf_textures, scene.base_dir)
         img = render_reference(scene, camera=view.camera, spp=spp, passes=passes, seed=seed, textures=textures,
-                               bark_textures=_flat_bark(scene) if flat else None, progress=progress, **ref)
+                               bark_textures=flat_bark(scene) if flat else None, progress=progress, **ref)
         return {"mean": img.mean, "variance": img.variance}
 
     arrays, _ = cached_arrays("tune-reference", reference_key(spec, view, variant), build)
@@ -148,7 +148,7 @@ class Evaluator:
         if view.scene not in self.renderers:
             scene = get_scene(view.scene)
             textures = texture_set_for(scene.leaf_textures, scene.base_dir)
-            bark = _flat_bark(scene) if dict(self.spec.render).get("flat_bark") else None
+            bark = flat_bark(scene) if dict(self.spec.render).get("flat_bark") else None
             self.renderers[view.scene] = SceneRenderer(scene, textures=textures, bark_textures=bark,
                                                        options=_render_options(self.spec, params), ctx=self.ctx)
             self.scenes[view.scene] = scene

@@ -57,19 +57,19 @@ class LeafTarget:
     """The leaf study's leaf: its textures, material, interior mask, scenes and cached references."""
 
     def __init__(self):
-        from comparison.leaf_study import QUICK_LEAF_STUDY, _interior
+        from comparison.leaf_study import QUICK_LEAF_STUDY, leaf_interior
         from scenes.leaf_material import leaf_material
         from scenes.textures import generate_leaf_textures
 
         self.study = s = QUICK_LEAF_STUDY
         self.textures = generate_leaf_textures(seed=s.seed, resolution=s.resolution, species=s.species)
         self.material = leaf_material(s.species)
-        self.interior = _interior(self.textures.alpha)
+        self.interior = leaf_interior(self.textures.alpha)
 
     def scene(self, view):
-        from comparison.leaf_study import _leaf_scene
+        from comparison.leaf_study import leaf_scene
 
-        return _leaf_scene(self.textures, view.sun, view.width, view.camera.split("-")[1])
+        return leaf_scene(self.textures, view.sun, view.width, view.camera.split("-")[1])
 
     def render_options(self, spec, params):
         from realtime.forward import RenderOptions

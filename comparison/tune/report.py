@@ -9,7 +9,7 @@ import html
 import json
 from pathlib import Path
 
-from comparison.report import _CSS, _JS, _fmt
+from comparison.report import REPORT_CSS, REPORT_JS, format_value
 from realtime.params import PARAMS
 from scenes.atomic import atomic_path, write_text
 
@@ -50,12 +50,12 @@ def render_tune_report(result: dict, plot: str | None) -> str:
     free = p["free"]
     prow = "".join(
         f"<tr><td>{e(k)}{' (free: ' + e(f'[{free[k][0]:g}, {free[k][1]:g}]') + ')' if k in free else ''}</td>"
-        f"<td class=num>{_fmt(p['default'][k])}</td><td class=num>{_fmt(p['tuned'][k])}</td>"
+        f"<td class=num>{format_value(p['default'][k])}</td><td class=num>{format_value(p['tuned'][k])}</td>"
         f"<td>{e(PARAMS[k].unit)}</td><td class=small>{e(PARAMS[k].doc)}</td></tr>"
         for k in p["default"] if k in free or p["default"][k] != p["tuned"][k])
     vrow = "".join(
-        f"<tr><td>{e(name)}</td><td>{e(v['set'])}</td><td class=num>{_fmt(v['default']['objective'])}</td>"
-        f"<td class=num>{_fmt(v['tuned']['objective'])}</td>"
+        f"<tr><td>{e(name)}</td><td>{e(v['set'])}</td><td class=num>{format_value(v['default']['objective'])}</td>"
+        f"<td class=num>{format_value(v['tuned']['objective'])}</td>"
         f"<td class=num>{(v['tuned']['objective'] / v['default']['objective'] - 1) * 100 if v['default']['objective'] else 0:+.1f} %</td>"
         f"<td class=num>{v['default']['luminance_ratio']:.3f}</td><td class=num>{v['tuned']['luminance_ratio']:.3f}</td></tr>"
         for name, v in result["views"].items())
@@ -66,14 +66,14 @@ def render_tune_report(result: dict, plot: str | None) -> str:
     tim = "".join(f"<tr><th>{e(k)}</th><td class=num>{v:.1f} s</td></tr>" for k, v in result["timings_s"].items())
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'>",
-        f"<title>Canopy tune: {e(result['spec'])}</title><style>{_CSS}</style><script>{_JS}</script></head><body>",
+        f"<title>Canopy tune: {e(result['spec'])}</title><style>{REPORT_CSS}</style><script>{REPORT_JS}</script></head><body>",
         f"<h1>Canopy tune — <code>{e(result['spec'])}</code></h1>",
         f"<p>Objective {e(json.dumps(result['objective']))} over the pixels both renders cover fully (silhouettes left out), mean over views. "
         f"{result['trials']['completed']} trials in study <code>{e(result['study'])}</code>; best: trial "
         f"{result['trials']['best']}. Spec digest {e(result['spec_digest'])}.</p>",
         "<div class=row><div><h3>Objective</h3><table><tr><th></th><th>defaults</th><th>tuned</th></tr>"
-        + "".join(f"<tr><th>{k}</th><td class=num>{_fmt(result[k]['default'])}</td>"
-                  f"<td class=num>{_fmt(result[k]['tuned'])}</td></tr>" for k in ("train", "held_out"))
+        + "".join(f"<tr><th>{k}</th><td class=num>{format_value(result[k]['default'])}</td>"
+                  f"<td class=num>{format_value(result[k]['tuned'])}</td></tr>" for k in ("train", "held_out"))
         + "</table></div>",
         f"<div><h3>Environment</h3><table>{env}</table></div><div><h3>Timings</h3><table>{tim}</table></div></div>",
         f"<h2>Objective against trial</h2><img src='{e(plot)}'>" if plot else "",

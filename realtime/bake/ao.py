@@ -141,7 +141,7 @@ def bake_ao(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None, *, ra
     mean of its two hemispheres. See the module docstring for the definition, the multi-bounce scheme
     and the sampling, and :func:`bake_ao_detail` for the arguments.
 
-    Needs a vectorised Mitsuba variant already set (``scenes.mitsuba_variant.activate()``).
+    Needs a vectorised Mitsuba variant already set (``scenes.mitsuba_variant.activate_variant()``).
     """
     result = bake_ao_detail(branches, leaves, textures, rays=rays, bounces=bounces, seed=seed,
                             bark_albedo=bark_albedo, max_crossings=max_crossings,
@@ -242,10 +242,10 @@ def _require_variant():
         raise CanopyError(f"AO bake needs Mitsuba 3 ({exc}); run 'pip install mitsuba'") from exc
     variant = mi.variant()
     if variant is None:
-        raise CanopyError("AO bake: no Mitsuba variant is set; call scenes.mitsuba_variant.activate() first")
+        raise CanopyError("AO bake: no Mitsuba variant is set; call scenes.mitsuba_variant.activate_variant() first")
     if not variant.startswith(("llvm_", "cuda_")) or not variant.endswith("rgb"):
         raise CanopyError(f"AO bake: Mitsuba variant '{variant}' cannot run it; it needs llvm_ad_rgb or "
-                          f"cuda_ad_rgb (call scenes.mitsuba_variant.activate('llvm_ad_rgb') first)")
+                          f"cuda_ad_rgb (call scenes.mitsuba_variant.activate_variant('llvm_ad_rgb') first)")
     return mi, dr
 
 

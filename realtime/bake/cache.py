@@ -19,7 +19,7 @@ def cached_ao(asset: TreeAsset, textures: LeafTextureSet, *, bark_albedo, rays: 
               seed: int = 0, progress=None, leaf_albedo_scale: float = 1.0) -> dict[str, np.ndarray]:
     """``{"branches": (Nb, 3), "leaves_front": (Nl, 3), "leaves_back": (Nl, 3)}``, baked on first use.
 
-    Needs a vectorised Mitsuba variant; one is activated (:func:`scenes.mitsuba_variant.activate`)
+    Needs a vectorised Mitsuba variant; one is activated (:func:`scenes.mitsuba_variant.activate_variant`)
     when none is set.
     """
     geometry = array_checksum({f"{part}.{k}": getattr(getattr(asset, part), k)
@@ -34,9 +34,9 @@ def cached_ao(asset: TreeAsset, textures: LeafTextureSet, *, bark_albedo, rays: 
         from realtime.bake.ao import bake_ao_detail
 
         if mi.variant() is None or mi.variant().startswith("scalar"):
-            from scenes.mitsuba_variant import activate
+            from scenes.mitsuba_variant import activate_variant
 
-            activate()
+            activate_variant()
         bake = bake_ao_detail(asset.branches, asset.leaves, textures if asset.leaves.triangle_count else None,
                               rays=rays, bounces=bounces, seed=seed, bark_albedo=tuple(bark_albedo), progress=progress,
                               leaf_albedo_scale=float(leaf_albedo_scale))

@@ -29,10 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from realtime.camera_path import CameraPath, CameraRecorder, _write_png_u8
+from realtime.camera_path import CameraPath, CameraRecorder
 from realtime.viewer.fly import FlyCamera
 from realtime.viewer.gui import GUI_POS, GUI_SIZE, FrameHistory, draw_gui
 from scenes.errors import CanopyError
+from scenes.imageio import write_png_u8
 
 __all__ = ["ViewerOptions", "Viewer", "run_viewer", "create_window", "format_stats", "GUI_POS", "GUI_SIZE", "WINDOW_BACKENDS", "GL_VERSION"]
 
@@ -84,8 +85,9 @@ class Viewer:
 
         self.wnd, self.ctx, self.options = wnd, wnd.ctx, options
         self.scene = scene
-        # the viewer's own sun: catalogue scenes may share one Sun object
+        # the viewer's own sun and sky: it edits them in place
         scene.sun = replace(scene.sun)
+        scene.sky = replace(scene.sky)
         self.settings = PipelineSettings()
         from realtime.params import ShadingParams, load_params
 
@@ -361,7 +363,7 @@ class Viewer:
         path = Path(path)
         if path.suffix.lower() != ".png":
             raise CanopyError(f"{path}: screenshots are PNG; name the file *.png")
-        return _write_png_u8(path, self.screenshot())
+        return write_png_u8(path, self.screenshot())
 
 
 class _GuiRenderer:
