@@ -1,6 +1,6 @@
 """Pictures for docs/images/: the catalogue trees through the real-time path (far, near, inside), and
 close-ups of the bark (``bark``: the trunk of tree-dense-ci (oak) and tree-sparse-ci (beech) with the
-foundation's Lambert bark, normal mapping, normal + parallax mapping, and the path-traced reference)."""
+plain Lambert bark, normal mapping, normal + parallax mapping, and the path-traced reference)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """``canopy validate``: run a suite end to end and write the report.
 
-For each experiment: render the real-time image (:mod:`realtime.leaf`), render the reference with its
+For each experiment: render the real-time image (:mod:`realtime.forward`), render the reference with its
 variance (:mod:`reference.render`), compute the metrics (:mod:`comparison.metrics`), check the
 thresholds, and write every image as EXR and PNG. Then ``metrics.json`` and ``report.html``.
 Every file is written atomically.

@@ -5,7 +5,7 @@
 //
 // u_bark_mode: 2 = parallax + normal map + albedo map (the thesis's shader, default);
 //              1 = normal map + albedo map, no parallax;
-//              0 = the foundation's Lambert bark: constant u_bark_albedo (the albedo map's mean),
+//              0 = the plain Lambert bark: constant u_bark_albedo (the albedo map's mean),
 //                  geometric normal, no texture lookups.
 // Per fragment, with N the interpolated normal (flipped towards the eye: branch tubes are open, so an
 // open end shows the inside), V towards the eye, l towards the sun:

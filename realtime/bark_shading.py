@@ -16,7 +16,7 @@ Per fragment, with N0 the interpolated normal, V towards the eye, l towards the 
   ``E_sky`` the sky irradiance of :func:`realtime.leaf_shading.sky_irradiance`.
 
 Modes (``RenderOptions.bark_shader``): ``"parallax"`` (all of the above, the default), ``"normal"``
-(``uv' = uv``), ``"lambert"`` (the foundation's bark: ``R`` the albedo map's mean, ``n = N``).
+(``uv' = uv``), ``"lambert"`` (the plain Lambert bark: ``R`` the albedo map's mean, ``n = N``).
 
 :func:`sample_bilinear` is OpenGL's bilinear lookup of mip level 0 with ``GL_REPEAT`` (texel centres at
 ``(i + 1/2) / size``), so the twin can read the same texture arrays as the GPU.

@@ -84,7 +84,7 @@ def bench_configs(*, experiments=EXPERIMENTS, tree_counts=(1, 4, 16, 100), resol
             out += [BenchConfig(e, "static"), BenchConfig(e, "animated", animated=True),
                     BenchConfig(e, "animated per-pass", animated=True, animation_mode="per-pass"),
                     BenchConfig(e, "simplified animation", animated=True, simplified=True)]
-        elif e == "targets":  # the GPU targets: the thesis's reference configuration, 100 trees
+        elif e == "targets":  # the GPU targets: the thesis's reference configuration, 100 trees
             out += [BenchConfig(e, "reference config", animated=True),
                     BenchConfig(e, "100 animated trees", trees=100, width=1920, height=1080, animated=True)]
         elif e == "trees":
@@ -131,16 +131,9 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
     info = gl_info()
     results: list[BenchResult] = []
     scenes: dict[int, Scene] = {}
-    from dataclasses import fields as _fields
-
-    # animated frames need the forward pass to run the vertex animation (RenderOptions.animation)
-    animation_available = any(f.name == "animation" for f in _fields(RenderOptions))
     for k, cfg in enumerate(configs):
         if progress is not None:
             progress(k, len(configs), cfg)
-        if cfg.animated and not animation_available:
-            results.append(BenchResult(cfg, 0, float("nan"), skipped="the forward pass has no vertex animation yet"))
-            continue
         if cfg.trees not in scenes:
             scenes[cfg.trees] = _scene(tree, cfg.trees)
         scene = scenes[cfg.trees]

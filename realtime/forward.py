@@ -69,7 +69,7 @@ class RenderOptions:
         trees (thesis chapter 5), or None for static trees; the frame time is set with
         :meth:`SceneRenderer.set_time`. ``animation_mode``: "feedback" (animate once per frame and
         reuse in every pass) or "per-pass" (:mod:`realtime.animation.runtime`).
-    leaf_shader: "lambert" (``leaf_lambert.frag.glsl``, the foundation's shader; the quick suite's leaf
+    leaf_shader: "lambert" (``leaf_lambert.frag.glsl``, the Lambertian leaf; the quick suite's leaf
         experiments use it) or "thesis" (``leaf_hl2.frag.glsl``: normal mapping, front-side Cook-Torrance,
         HL2 translucency; :mod:`realtime.leaf_shading`; the tree experiments use it with Lambertian
         translucency against the reference's ``leaf_model="thesis"``). The thesis shader's settings:
@@ -78,7 +78,7 @@ class RenderOptions:
         ``translucency_model`` "hl2" or "lambertian" (the thesis's baseline, Fig. 3.10).
     bark_shader: "parallax" (``bark.frag.glsl`` with albedo texture, normal mapping and parallax mapping
         with offset limiting: thesis section 3.3.1, the default), "normal" (no parallax) or "lambert"
-        (the foundation's bark: the albedo map's mean, geometric normals, no texture lookups);
+        (the plain Lambert bark: the albedo map's mean, geometric normals, no texture lookups);
         :mod:`realtime.bark_shading`.
     params: the continuous knobs of the approximations, a :class:`realtime.params.ShadingParams`
         (None: the defaults, the thesis's model). When given, its shadow bias and filter radius replace

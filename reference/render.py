@@ -58,7 +58,7 @@ def render_reference(scene: Scene, *, camera: str | None = None, spp: int = 256,
     """Render ``scene`` with the active Mitsuba variant (:func:`reference.variant.activate` first).
 
     ``max_depth = 2`` renders direct lighting only; ``sky = False`` leaves the sky out (sun only);
-    ``leaf_model``: ``"lambert"`` (the foundation's leaf) or ``"thesis"`` (back albedo on the back,
+    ``leaf_model``: ``"lambert"`` (the Lambertian leaf) or ``"thesis"`` (back albedo on the back,
     Cook-Torrance layer on the front; :func:`reference.scene_dict.leaf_bsdf`). ``bark_textures``
     replaces the scene's bark set (a :class:`scenes.bark.BarkTextureSet`).
     ``progress(done, total)`` is called after each pass.

@@ -6,7 +6,7 @@ camera, textures and lights:
 * leaves: one ``mi.Mesh`` per tree with a ``mask`` BSDF (opacity = the albedo alpha) around
   ``canopy_leaf_diffuse`` (:mod:`reference.bsdfs.leaf_diffuse`), in one of two leaf models
   (:func:`leaf_bsdf`): ``"lambert"``, two-sided Lambertian reflection with the albedo map plus
-  Lambertian transmission with the translucency map (the foundation's shader,
+  Lambertian transmission with the translucency map (the Lambertian shader,
   ``RenderOptions(leaf_shader="lambert")``), or ``"thesis"``, the same with the back albedo map on
   the back face and a rough dielectric (Cook-Torrance) specular layer on the front (the thesis shader,
   ``RenderOptions(leaf_shader="thesis")``);

@@ -232,7 +232,7 @@ def test_parallax_shifts_raised_bark_towards_the_viewer(monkeypatch, h):
 
 def test_flat_maps_reproduce_the_lambert_bark(monkeypatch):
     """A flat normal map, a constant albedo (the old constant bark albedo) and any constant height: the
-    parallax and normal-mapped modes give the foundation's Lambert bark (bark_shader='lambert') and its
+    parallax and normal-mapped modes give the plain Lambert bark (bark_shader='lambert') and its
     closed form L = R / pi (E_sun max(N.l, 0) + pi L_sky AO)."""
     quad = Quad()
     scene = scene_for(camera_towards(quad, CASES["oblique"]["direction"]))

@@ -1,4 +1,4 @@
-"""Hardening (issue 15): bad input ends in one line and exit 2, before any work and without debris;
+"""Hardening: bad input ends in one line and exit 2, before any work and without debris;
 SIGINT / SIGTERM end in a clean 130 / 143; the asset cache survives corruption.
 
 Pure validation cases run the real ``canopy`` entry point in-process (:func:`scenes.signals.run_cli`

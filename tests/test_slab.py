@@ -180,7 +180,7 @@ def test_transport_media_have_no_see_through_beam():
         for mode in ("rgb", "510nm"):
             sa, ss = (np.atleast_1d(v) for v in m.coefficients(mode, model="transport"))
             T = np.atleast_1d(m.targets(mode)[1])
-            ballistic = np.exp(-(sa + ss) * m.thickness_mm) / T  # the issue's bound, without the faces
+            ballistic = np.exp(-(sa + ss) * m.thickness_mm) / T  # at most 1 % unscattered, without the faces
             assert np.all(ballistic <= 0.01), (m.species, mode, ballistic)
             # with the faces' Fresnel transmission the beam is a little smaller still
             assert np.all(np.atleast_1d(m.unscattered_fraction(mode)) <= ballistic)

@@ -17,9 +17,9 @@ def good(tmp_path_factory, mitsuba_variant):
 
 
 def test_quick_suite_agrees(good):
-    """The foundation's shader has the reference's physics (Lambertian reflection and transmission, sun +
+    """The Lambertian leaf shader has the reference's physics (Lambertian reflection and transmission, sun +
     unoccluded constant sky), so the images must agree to within Monte Carlo noise and sampling.
-    What it still lacks against a real leaf, and what later issues add on both sides: normal mapping,
+    What it still lacks against a real leaf, and what the thesis shader adds on both sides: normal mapping,
     Cook-Torrance specularity on the front, the HL2 subsurface translucency map from a volumetric slab,
     shadows and ambient occlusion (one leaf casts none on itself)."""
     out, result = good

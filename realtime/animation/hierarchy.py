@@ -411,20 +411,20 @@ def compute_animation_data(branches: Mesh, leaves: Mesh | None = None, *, seed: 
     pos = np.asarray(branches.positions, dtype=np.float64)
     if pos.shape[0] == 0 or branches.indices.shape[0] == 0:
         raise CanopyError(f"mesh '{branches.name}': no branch geometry to animate")
-    wl = weld(pos)
-    nw = int(wl.max()) + 1
-    first_vertex = np.full(nw, pos.shape[0], np.int64)
-    np.minimum.at(first_vertex, wl, np.arange(pos.shape[0]))
-    pw = pos[first_vertex]
-    tri_w = wl[np.asarray(branches.indices, dtype=np.int64)]
-    n_comp, comp_w = mesh_components(branches.indices, wl)
-    used = np.zeros(nw, bool)
-    used[tri_w.ravel()] = True
+    weld_label = weld(pos)
+    n_welded = int(weld_label.max()) + 1
+    first_vertex = np.full(n_welded, pos.shape[0], np.int64)
+    np.minimum.at(first_vertex, weld_label, np.arange(pos.shape[0]))
+    welded_pos = pos[first_vertex]
+    welded_tris = weld_label[np.asarray(branches.indices, dtype=np.int64)]
+    n_comp, welded_component = mesh_components(branches.indices, weld_label)
+    used = np.zeros(n_welded, bool)
+    used[welded_tris.ravel()] = True
     if not used.all():  # vertices in no triangle join the nearest used vertex's component
-        near = cKDTree(pw[used]).query(pw[~used])[1]
-        comp_w[~used] = comp_w[np.flatnonzero(used)[near]]
-        n_comp, comp_w = int(np.unique(comp_w).shape[0]), np.unique(comp_w, return_inverse=True)[1]
-    geo = _branch_geometry(pw, wl, comp_w, n_comp, tri_w, first_vertex)
+        near = cKDTree(welded_pos[used]).query(welded_pos[~used])[1]
+        welded_component[~used] = welded_component[np.flatnonzero(used)[near]]
+        n_comp, welded_component = int(np.unique(welded_component).shape[0]), np.unique(welded_component, return_inverse=True)[1]
+    geo = _branch_geometry(welded_pos, weld_label, welded_component, n_comp, welded_tris, first_vertex)
 
     # thickness order: new id = rank (thickest first; ties by component)
     order = np.lexsort((np.arange(n_comp), -geo.base_radius))
@@ -432,7 +432,7 @@ def compute_animation_data(branches: Mesh, leaves: Mesh | None = None, *, seed: 
     rank[order] = np.arange(n_comp)
     base, tip = geo.base[order], geo.tip[order]
     base_radius, tip_radius = geo.base_radius[order], geo.tip_radius[order]
-    owner = rank[comp_w]
+    owner = rank[welded_component]
     nb = n_comp
 
     axis_vec = tip - base
@@ -450,13 +450,13 @@ def compute_animation_data(branches: Mesh, leaves: Mesh | None = None, *, seed: 
     alpha = np.clip(tip_radius / np.maximum(base_radius, 1e-300), ALPHA_MIN, 1.0)
     c2, c4 = fit(alpha)
 
-    parent, nearest = _assign_parents(pw, owner, base, base_radius)
+    parent, nearest = _assign_parents(welded_pos, owner, base, base_radius)
     level = np.zeros(nb, np.int64)
     adopted = np.zeros(nb, bool)
     for b in range(1, nb):                       # parents come first (thickness order)
-        lp = level[parent[b]]
-        adopted[b] = adopted[parent[b]] or lp + 1 >= MAX_LEVELS
-        level[b] = lp if adopted[b] else lp + 1
+        parent_level = level[parent[b]]
+        adopted[b] = adopted[parent[b]] or parent_level + 1 >= MAX_LEVELS
+        level[b] = parent_level if adopted[b] else parent_level + 1
     column = np.arange(nb)                       # the column a branch's vertices read
     for b in range(1, nb):
         if adopted[b]:
@@ -476,7 +476,7 @@ def compute_animation_data(branches: Mesh, leaves: Mesh | None = None, *, seed: 
     x_at_base = np.zeros(nb)
     if nb > 1:
         pb = parent[1:]
-        x_at_base[1:] = (own_x(base[1:], pb) if weights == "interpolate" else own_x(pw[nearest[1:]], pb))
+        x_at_base[1:] = (own_x(base[1:], pb) if weights == "interpolate" else own_x(welded_pos[nearest[1:]], pb))
     for b in range(1, nb):
         pb = parent[b]
         inherit[b] = inherit[pb]
@@ -484,11 +484,11 @@ def compute_animation_data(branches: Mesh, leaves: Mesh | None = None, *, seed: 
             inherit[b, level[pb]] = x_at_base[b]
 
     # per-vertex weights
-    vb = owner[wl]
-    vw = inherit[vb].copy()
-    x = own_x(pos, vb)
-    own = ~adopted[vb]
-    vw[own, level[vb[own]]] = x[own]
+    vertex_owner = owner[weld_label]
+    vertex_weights = inherit[vertex_owner].copy()
+    x = own_x(pos, vertex_owner)
+    own = ~adopted[vertex_owner]
+    vertex_weights[own, level[vertex_owner[own]]] = x[own]
 
     # per-level statistics, per-branch scales and noise offsets
     level_length = np.zeros(MAX_LEVELS)
@@ -503,7 +503,7 @@ def compute_animation_data(branches: Mesh, leaves: Mesh | None = None, *, seed: 
     speed_scale = amplitude_scale ** CODER_EXPONENT
     noise_offset = np.random.default_rng(seed).random((nb, 2))
 
-    leaf = _leaf_data(leaves, pw, vb_w=owner, parent=parent, base=base, t=t, length=length,
+    leaf = _leaf_data(leaves, welded_pos, welded_branch=owner, parent=parent, base=base, t=t, length=length,
                       base_radius=base_radius, tip_radius=tip_radius, level=level, adopted=adopted,
                       inherit=inherit, column=column, weights=weights, leaf_host=leaf_host, welded_x=own_x)
 
@@ -512,14 +512,15 @@ def compute_animation_data(branches: Mesh, leaves: Mesh | None = None, *, seed: 
         tip_point=tip, axis=t, r=r, s=s, length=length, base_radius=base_radius, tip_radius=tip_radius,
         alpha=alpha, c2=c2, c4=c4, noise_offset=noise_offset, amplitude_scale=amplitude_scale,
         speed_scale=speed_scale, ancestors=ancestors.astype(np.int32), level_length=level_length,
-        level_radius=level_radius, vertex_branch=column[vb].astype(np.int32),
-        vertex_weights=vw.astype(np.float32), component=vb.astype(np.int32), texture=np.zeros((1, 1, 4), np.float32),
+        level_radius=level_radius, vertex_branch=column[vertex_owner].astype(np.int32),
+        vertex_weights=vertex_weights.astype(np.float32), component=vertex_owner.astype(np.int32),
+        texture=np.zeros((1, 1, 4), np.float32),
         seed=int(seed), **leaf)
     data.texture = branch_data_texture(data)
     return data
 
 
-def _leaf_data(leaves: Mesh | None, pw, *, vb_w, parent, base, t, length, base_radius, tip_radius, level, adopted,
+def _leaf_data(leaves: Mesh | None, welded_pos, *, welded_branch, parent, base, t, length, base_radius, tip_radius, level, adopted,
                inherit, column, weights, leaf_host, welded_x) -> dict:
     empty = dict(leaf_branch=np.zeros(0, np.int32), leaf_petiole=np.zeros((0, 3)), leaf_width=np.zeros(0),
                  leaf_length=np.zeros(0), leaf_of_vertex=np.zeros(0, np.int32),
@@ -527,61 +528,61 @@ def _leaf_data(leaves: Mesh | None, pw, *, vb_w, parent, base, t, length, base_r
                  leaf_size=np.zeros(2))
     if leaves is None or leaves.vertex_count == 0:
         return empty
-    lp = np.asarray(leaves.positions, dtype=np.float64)
+    leaf_pos = np.asarray(leaves.positions, dtype=np.float64)
     uv = np.asarray(leaves.uvs, dtype=np.float64)
-    lw = weld(lp)
-    n_leaf, comp_lw = mesh_components(leaves.indices, lw)
+    leaf_weld_label = weld(leaf_pos)
+    n_leaf, leaf_welded_component = mesh_components(leaves.indices, leaf_weld_label)
     # triangles' vertices only: stray vertices join their weld partner's component anyway
-    lid = comp_lw[lw]
+    leaf_id = leaf_welded_component[leaf_weld_label]
     # affine fit p = p0 + u a + v b per leaf (normal equations summed per leaf)
-    basis = np.stack([np.ones(lp.shape[0]), uv[:, 0], uv[:, 1]], axis=1)
+    basis = np.stack([np.ones(leaf_pos.shape[0]), uv[:, 0], uv[:, 1]], axis=1)
     ata = np.zeros((n_leaf, 3, 3))
     atb = np.zeros((n_leaf, 3, 3))
     for i in range(3):
         for j in range(3):
-            ata[:, i, j] = np.bincount(lid, basis[:, i] * basis[:, j], n_leaf)
-            atb[:, i, j] = np.bincount(lid, basis[:, i] * lp[:, j], n_leaf)
+            ata[:, i, j] = np.bincount(leaf_id, basis[:, i] * basis[:, j], n_leaf)
+            atb[:, i, j] = np.bincount(leaf_id, basis[:, i] * leaf_pos[:, j], n_leaf)
     det = np.linalg.det(ata)
     ok = np.abs(det) > 1e-12 * np.maximum(np.abs(ata[:, 0, 0]), 1.0) ** 3
     coef = np.zeros((n_leaf, 3, 3))
     if ok.any():
         coef[ok] = np.linalg.solve(ata[ok], atb[ok])
-    count = np.maximum(np.bincount(lid, minlength=n_leaf), 1)
-    centroid = np.stack([np.bincount(lid, lp[:, j], n_leaf) for j in range(3)], axis=1) / count[:, None]
+    count = np.maximum(np.bincount(leaf_id, minlength=n_leaf), 1)
+    centroid = np.stack([np.bincount(leaf_id, leaf_pos[:, j], n_leaf) for j in range(3)], axis=1) / count[:, None]
     petiole = np.where(ok[:, None], coef[:, 0] + 0.5 * coef[:, 1], centroid)
     width = np.where(ok, np.linalg.norm(coef[:, 1], axis=1), 0.0)
-    llen = np.where(ok, np.linalg.norm(coef[:, 2], axis=1), 0.0)
+    leaf_len = np.where(ok, np.linalg.norm(coef[:, 2], axis=1), 0.0)
 
     # hosts: vertices of twigs (branches without children); all branches if none
     has_child = np.zeros(base.shape[0], bool)
     has_child[parent[parent >= 0]] = True
-    host_ok = ~has_child[vb_w]
+    host_ok = ~has_child[welded_branch]
     if not host_ok.any():
         host_ok[:] = True
     host_idx = np.flatnonzero(host_ok)
-    host_tree = cKDTree(pw[host_idx])
+    host_tree = cKDTree(welded_pos[host_idx])
     near = host_idx[host_tree.query(petiole)[1]]
-    host = vb_w[near]
+    host = welded_branch[near]
     if leaf_host == "axis" and host_idx.size:
         # among the twigs owning the 16 nearest twig vertices, the one whose tapered axis (a cone from
         # base point to tip point) is closest to the petiole
         kk = min(16, host_idx.size)
-        cand = vb_w[host_idx[host_tree.query(petiole, k=kk)[1].reshape(-1, kk)]]
+        cand = welded_branch[host_idx[host_tree.query(petiole, k=kk)[1].reshape(-1, kk)]]
         rel = petiole[:, None, :] - base[cand]
         xc = np.clip(np.sum(rel * t[cand], axis=2) / length[cand], 0.0, 1.0)
         foot = base[cand] + (xc * length[cand])[..., None] * t[cand]
         rad = base_radius[cand] * (1.0 - xc) + tip_radius[cand] * xc
         gap = np.linalg.norm(petiole[:, None, :] - foot, axis=2) - rad
         host = cand[np.arange(cand.shape[0]), np.argmin(gap, axis=1)]
-    lw_vec = inherit[host].copy()
-    xs = welded_x(petiole if weights == "interpolate" else pw[near], host)
+    leaf_weights = inherit[host].copy()
+    xs = welded_x(petiole if weights == "interpolate" else welded_pos[near], host)
     own = ~adopted[host]
-    lw_vec[own, level[host[own]]] = xs[own]
-    size = np.array([float(width[ok].mean()) if ok.any() else 0.0, float(llen[ok].mean()) if ok.any() else 0.0])
+    leaf_weights[own, level[host[own]]] = xs[own]
+    size = np.array([float(width[ok].mean()) if ok.any() else 0.0, float(leaf_len[ok].mean()) if ok.any() else 0.0])
     return dict(leaf_branch=column[host].astype(np.int32), leaf_petiole=petiole, leaf_width=width,
-                leaf_length=llen, leaf_of_vertex=lid.astype(np.int32),
-                leaf_vertex_branch=column[host][lid].astype(np.int32),
-                leaf_vertex_weights=lw_vec[lid].astype(np.float32), leaf_size=size)
+                leaf_length=leaf_len, leaf_of_vertex=leaf_id.astype(np.int32),
+                leaf_vertex_branch=column[host][leaf_id].astype(np.int32),
+                leaf_vertex_weights=leaf_weights[leaf_id].astype(np.float32), leaf_size=size)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -4,8 +4,8 @@ dielectric specular layer on its front (Mitsuba 3 plugin).
 Model
 -----
 The diffuse part is the *Lambertian reflection + Lambertian translucency* leaf model of Kusternig
-(2009), "Real-Time Rendering of Dynamic Vegetation", section 3.3 -- the first leaf shader of the
-foundation, which the real-time renderer reproduces. Mitsuba 3 ships no diffuse-transmission BSDF,
+(2009), "Real-Time Rendering of Dynamic Vegetation", section 3.3 -- the real-time renderer's Lambertian
+leaf shader (``leaf_lambert.frag.glsl``) reproduces it. Mitsuba 3 ships no diffuse-transmission BSDF,
 hence this plugin. In the local shading frame (``z`` = shading normal = the leaf's front)::
 
     f(wi, wo) = R_f / pi   if cos(theta_i) > 0 and cos(theta_o) > 0    (front: diffuse reflection)
@@ -29,7 +29,7 @@ Parameters: ``reflectance`` ``R_f`` (default 0.5), ``back_reflectance`` ``R_b`` 
 texture as ``reflectance``), ``transmittance`` ``T`` (default 0.0), linear-RGB textures evaluated at the
 surface interaction; ``alpha`` (float, default 0.3), ``int_ior`` / ``ext_ior`` (floats, default 1.0
 each). With ``eta = 1`` (the default) ``F = 0`` and the specular lobe is left out altogether (two
-components, the foundation's leaf). ``f`` is in 1/sr and reciprocal (every term is symmetric in wi
+components, the Lambertian leaf). ``f`` is in 1/sr and reciprocal (every term is symmetric in wi
 and wo).
 
 Energy: the directional albedo for light from the front is ``R_f + T + A_s(theta_i)`` with
@@ -69,7 +69,7 @@ attribute is the class for the *currently set* variant.
 References
 ----------
 - C. Kusternig, "Real-Time Rendering of Dynamic Vegetation", thesis, 2009, sections 3.3 (Lambertian
-  reflection + Lambertian translucency: the foundation's first leaf shader) and 3.3.3 (Cook-Torrance
+  reflection + Lambertian translucency: the Lambertian leaf shader) and 3.3.3 (Cook-Torrance
   specular reflection of the leaf's front, after Bousquet et al. 2005).
 - R. L. Cook, K. E. Torrance, "A Reflectance Model for Computer Graphics", ACM TOG 1(1), 1982 (D, F, G).
 - B. Walter et al., "Microfacet Models for Refraction through Rough Surfaces", EGSR 2007 (sampling the
