@@ -27,6 +27,7 @@ from dataclasses import asdict
 import numpy as np
 
 from realtime.translucency.hl2 import hl2_weights
+from scenes.errors import CanopyError
 from scenes.multipole import fresnel_dielectric
 
 __all__ = ["beckmann_d", "cook_torrance_g", "cook_torrance_radiance", "sky_irradiance",
@@ -118,7 +119,7 @@ def shade_leaf(*, normal, tangent, world, camera_pos, sun_dir, sun_irradiance, v
     spec = E * cook_torrance_radiance(n, V, l, roughness, ior)[:, None]
     reflect = reflect + np.where(fr, spec, 0.0)
     if translucency_model not in TRANSLUCENCY_MODELS:
-        raise ValueError(f"translucency_model '{translucency_model}': use {', '.join(TRANSLUCENCY_MODELS)}")
+        raise CanopyError(f"translucency_model '{translucency_model}': use {', '.join(TRANSLUCENCY_MODELS)}")
     if translucency_model == "lambertian":
         trans = Tr / np.pi * E * (-c)[:, None]
     else:
@@ -149,7 +150,7 @@ def hl2_maps(textures, material, mode: str = "510nm", *, directions: int = 128) 
     from scenes.cache import cache_key, cached_arrays
 
     if mode not in ("510nm", "rgb"):
-        raise ValueError(f"hl2 mode '{mode}': use '510nm' or 'rgb'")
+        raise CanopyError(f"hl2 mode '{mode}': use '510nm' or 'rgb'")
 
     def layers(c):
         if mode == "510nm":

@@ -240,12 +240,21 @@ def test_lambertian_translucency_switch_is_the_lambert_shader(camera):
     np.testing.assert_allclose(th, lam, rtol=1e-5, atol=1e-7)
 
 
-def test_lambert_mode_is_the_default_and_unchanged(leaf_scene):
-    scene = scene_with(CAMERAS["back"])
-    a = render_scene(scene, camera="test", options=RenderOptions(supersample=1, ao=False))
-    b = render_scene(scene, camera="test", options=RenderOptions(supersample=1, ao=False, leaf_shader="lambert"))
-    np.testing.assert_array_equal(a, b)
+def test_lambert_mode_is_the_default_and_its_closed_form():
+    """The default leaf shader is the Lambertian one: seen from the unlit side of a uniform leaf, sun only
+    and no shadow map, every covered pixel is the Lambertian translucency T / pi E_sun |N.l| (thesis
+    section 3.3, Fig. 3.10)."""
+    from realtime.shadow import ShadowSettings
+
     assert RenderOptions().leaf_shader == "lambert"
+    scene = scene_with(CAMERAS["back"], SUN)
+    image = render_scene(scene, camera="test", textures=uniform_textures(),
+                         options=RenderOptions(supersample=1, ao=False, sky=False, shadows=ShadowSettings(filter="off")))
+    l = scene.sun.unit_direction()
+    expected = np.array([0.2, 0.3, 0.1]) / np.pi * np.asarray(scene.sun_irradiance()) * abs(l[2])
+    m = image[..., 3] == 1.0
+    assert m.sum() > 100
+    np.testing.assert_allclose(image[m][:, :3], np.broadcast_to(expected, (m.sum(), 3)), rtol=1e-5)
 
 
 def test_baked_hl2_flat_leaf():

@@ -4,7 +4,6 @@ import pytest
 from scenes.catalogue import get_scene, scene_names
 from scenes.errors import CanopyError
 from scenes.scene import leaf_quads_mesh, load_scene, save_scene
-from scenes.textures import generate_leaf_textures, load_leaf_textures, save_leaf_textures
 
 
 def test_scene_toml_round_trip(tmp_path):
@@ -49,31 +48,3 @@ def test_leaf_quad_frame_is_right_handed_with_petiole_at_bottom_middle():
     np.testing.assert_allclose((p[3] - p[0]) / (uv[3, 1] - uv[0, 1]) / leaf.length, b, atol=1e-6)
     petiole = 0.5 * (p[0] + p[1])
     np.testing.assert_allclose(petiole, leaf.petiole, atol=1e-7)
-
-
-def test_procedural_textures_are_deterministic_and_plausible():
-    a = generate_leaf_textures(seed=4, resolution=128)
-    b = generate_leaf_textures(seed=4, resolution=128)
-    c = generate_leaf_textures(seed=5, resolution=128)
-    assert a.digest() == b.digest() != c.digest()
-    inside = a.alpha > 0.5
-    assert 0.3 < inside.mean() < 0.9
-    assert 0.1 <= a.thickness[inside].min() and a.thickness[inside].max() <= 0.4
-    np.testing.assert_allclose(np.linalg.norm(a.normal, axis=-1), 1.0, atol=1e-5)
-    green_t = a.translucency[inside][:, 1].mean()
-    assert 0.05 <= green_t <= 0.2  # leaves transmit up to 20 % (thesis section 1.2)
-    assert np.all(a.albedo[..., :3][inside] + a.translucency[inside] <= 1.0)
-
-
-def test_texture_set_files_round_trip_and_reject_nan(tmp_path):
-    ts = generate_leaf_textures(seed=2, resolution=32)
-    save_leaf_textures(ts, tmp_path / "set")
-    back = load_leaf_textures(tmp_path / "set")
-    assert back.digest() == ts.digest()
-    ts.translucency[3, 3, 1] = np.nan
-    save_leaf_textures(ts, tmp_path / "nan", previews=False)
-    with pytest.raises(CanopyError, match="NaN"):
-        load_leaf_textures(tmp_path / "nan")
-    (tmp_path / "set" / "thickness.exr").unlink()
-    with pytest.raises(CanopyError, match="thickness"):
-        load_leaf_textures(tmp_path / "set")

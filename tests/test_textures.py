@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -138,16 +137,19 @@ def test_determinism():
     e = generate_leaf_textures(seed=7, resolution=64, species="maple")
     e.back_normal[5, 5] = (0.0, 0.0, 1.0)
     assert e.digest() != a.digest()
+    # the default species too (moved from test_scene.py)
+    assert generate_leaf_textures(seed=4, resolution=32).digest() == generate_leaf_textures(seed=4, resolution=32).digest()
+    assert generate_leaf_textures(seed=4, resolution=32).digest() != generate_leaf_textures(seed=5, resolution=32).digest()
     assert generate_bark_textures(seed=7, resolution=64).digest() == generate_bark_textures(seed=7, resolution=64).digest()
     assert generate_bark_textures(seed=7, resolution=64).digest() != generate_bark_textures(seed=8, resolution=64).digest()
 
 
-def test_full_resolution_default_is_fast():
-    t0 = time.perf_counter()
-    ts = generate_leaf_textures(seed=1, species="maple")
-    elapsed = time.perf_counter() - t0
-    assert ts.resolution == (1024, 1024)
-    assert elapsed < 15.0  # ~2 s on one core; generous for a loaded CI machine
+def test_full_resolution_is_the_default():
+    """1024 x 1024 by default (its speed, < 15 s a set, is benchmarks/bench_textures.py's target)."""
+    import inspect
+
+    assert inspect.signature(generate_leaf_textures).parameters["resolution"].default == 1024
+    assert inspect.signature(leaf_geometry).parameters["resolution"].default == 1024
 
 
 def test_constructor_defaults_back_to_front_and_validation():
@@ -230,6 +232,9 @@ def test_bad_leaf_files_name_the_file(tmp_path):
     bright[..., 0] *= 20
     write_exr(tmp_path / "albedo.exr", bright)
     with pytest.raises(CanopyError, match=r"albedo\.exr outside \[0, 1\]"):
+        load_leaf_textures(tmp_path)
+    (tmp_path / "thickness.exr").unlink()   # a required map missing (moved from test_scene.py)
+    with pytest.raises(CanopyError, match="thickness"):
         load_leaf_textures(tmp_path)
 
 
