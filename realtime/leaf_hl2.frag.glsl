@@ -9,9 +9,8 @@
 #include "shadow.glsl"
 #include "leaf_lambert.glsl"
 #include "tangent_frame.glsl"
+#include "leaf_fragment.glsl"
 
-uniform sampler2D u_albedo;             // front RGB reflectance, A = leaf mask (unit 0)
-uniform sampler2D u_translucency;       // front RGB transmittance (unit 1)
 uniform sampler2D u_normal;             // front tangent-space normals (signed components)
 uniform sampler2D u_back_albedo;
 uniform sampler2D u_back_normal;        // z out of the back side, same u/v axes
@@ -20,30 +19,15 @@ uniform sampler2DArray u_hl2_front_lit; // sun on the front: radiance leaving th
 uniform sampler2DArray u_hl2_back_lit;  // sun on the back: radiance leaving the front
 uniform sampler2D u_hl2_tint_front;     // 510 nm mode: translucency / translucency_G of the exit side; rgb: 1
 uniform sampler2D u_hl2_tint_back;
-uniform vec3 u_camera_pos;
-uniform vec3 u_sun_dir;                 // towards the sun, unit
-uniform vec3 u_sun_irradiance;
-uniform float u_alpha_cutoff;
-uniform int u_translucency_enabled;
 uniform int u_translucency_model;       // 0 = HL2 map, 1 = Lambertian
 uniform float u_roughness;              // Beckmann m
 uniform float u_ior;
-uniform vec3 u_translucency_scale = vec3(1.0);  // ShadingParams: scale times tint, on all transmitted light
 
-in vec3 v_world;
-in vec3 v_normal;
-in vec2 v_uv;
-in vec3 v_ao_front;
-in vec3 v_ao_back;
 in vec4 v_tangent;
-
-out vec4 frag_color;
 
 void main()
 {
-    vec4 albedo = texture(u_albedo, v_uv);
-    if (albedo.a < u_alpha_cutoff)
-        discard;
+    vec4 albedo = leaf_albedo_alpha_tested();
 #ifdef UNSHADED
     frag_color = vec4(albedo.rgb * u_sky_radiance, 1.0);
     return;

@@ -1,31 +1,13 @@
 // The Lambertian leaf shader (RenderOptions.leaf_shader = "lambert"): alpha test, then Lambert front +
 // Lambertian translucency back (Kusternig 2009, section 3.3).
 // Output: linear HDR radiance (W m^-2 sr^-1) and alpha = 1 where a leaf covers the pixel.
+#include "leaf_fragment.glsl"
 #include "leaf_lambert.glsl"
 #include "shadow.glsl"
 
-uniform sampler2D u_albedo;        // RGB diffuse reflectance, A = leaf mask
-uniform sampler2D u_translucency;  // RGB diffuse transmittance
-uniform vec3 u_camera_pos;
-uniform vec3 u_sun_dir;            // towards the sun, unit
-uniform vec3 u_sun_irradiance;
-uniform float u_alpha_cutoff;
-uniform int u_translucency_enabled;
-uniform vec3 u_translucency_scale = vec3(1.0);  // ShadingParams: scale times tint
-
-in vec3 v_world;
-in vec3 v_normal;
-in vec2 v_uv;
-in vec3 v_ao_front;
-in vec3 v_ao_back;
-
-out vec4 frag_color;
-
 void main()
 {
-    vec4 albedo = texture(u_albedo, v_uv);
-    if (albedo.a < u_alpha_cutoff)
-        discard;
+    vec4 albedo = leaf_albedo_alpha_tested();
 #ifdef UNSHADED
     // benchmark baseline (thesis Table 6.1 "unshaded"): textured, lit by the sky term alone
     frag_color = vec4(albedo.rgb * u_sky_radiance, 1.0);

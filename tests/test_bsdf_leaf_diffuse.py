@@ -297,6 +297,16 @@ def test_context_selects_one_lobe(variant):
         np.testing.assert_allclose(p[1 - keep], 0.0, atol=0)
 
 
+def _sphere_midpoints(n_th: int, n_ph: int, theta_max: float = np.pi):
+    """Midpoint-rule directions over the sphere, or the cap ``theta <= theta_max`` (``n_th`` zenith x
+    ``n_ph`` azimuth cells), and each cell's solid angle."""
+    th = (np.arange(n_th) + 0.5) * theta_max / n_th
+    ph = (np.arange(n_ph) + 0.5) * 2 * np.pi / n_ph
+    TH, PH = np.meshgrid(th, ph, indexing="ij")
+    wo = np.stack([np.sin(TH) * np.cos(PH), np.sin(TH) * np.sin(PH), np.cos(TH)], -1).reshape(-1, 3)
+    return wo, (np.sin(TH) * (theta_max / n_th) * (2 * np.pi / n_ph)).reshape(-1)
+
+
 # -- 4. pdf integrates to one ------------------------------------------------------------------------
 
 def test_pdf_integrates_to_one(variant):
@@ -304,11 +314,7 @@ def test_pdf_integrates_to_one(variant):
     r, t = np.array([0.5, 0.2, 0.35]), np.array([0.1, 0.45, 0.3])
     bsdf = _leaf(r, t)
     n_th, n_ph = _n(400, 60), _n(16, 4)
-    th = (np.arange(n_th) + 0.5) * np.pi / n_th
-    ph = (np.arange(n_ph) + 0.5) * 2 * np.pi / n_ph
-    TH, PH = np.meshgrid(th, ph, indexing="ij")
-    wo = np.stack([np.sin(TH) * np.cos(PH), np.sin(TH) * np.sin(PH), np.cos(TH)], -1).reshape(-1, 3)
-    d_omega = (np.sin(TH) * (np.pi / n_th) * (2 * np.pi / n_ph)).reshape(-1)
+    wo, d_omega = _sphere_midpoints(n_th, n_ph)
     tol = 2e-3 if _scalar() else 5e-4  # midpoint-rule error ~ (pi/n_th)^2 / 12 relative
     p_r = _p_reflect(r, t)
     for wi in (INCIDENT[1], INCIDENT[3], INCIDENT[5]):
@@ -488,11 +494,7 @@ def _specular_albedo(theta_deg, alpha=ALPHA, ior=IOR):
     global _QUAD
     if _QUAD is None:
         n_th, n_ph = 720, 360
-        th = (np.arange(n_th) + 0.5) * (np.pi / 2) / n_th
-        ph = (np.arange(n_ph) + 0.5) * 2 * np.pi / n_ph
-        TH, PH = np.meshgrid(th, ph, indexing="ij")
-        dirs = np.stack([np.sin(TH) * np.cos(PH), np.sin(TH) * np.sin(PH), np.cos(TH)], -1).reshape(-1, 3)
-        _QUAD = dirs, (np.sin(TH) * (np.pi / 2 / n_th) * (2 * np.pi / n_ph)).reshape(-1)
+        _QUAD = _sphere_midpoints(n_th, n_ph, np.pi / 2)
     dirs, w = _QUAD
     return float(np.sum(_ct(_dir(theta_deg, 0.0), dirs, alpha, ior) * w))
 
@@ -570,11 +572,7 @@ def test_specular_albedo_by_eval_quadrature(variant):
     r, t = np.array([0.3, 0.2, 0.1]), np.array([0.15, 0.3, 0.05])
     bsdf = mi.load_dict(_leaf_spec(r, t))
     n_th, n_ph = _n(720, 120), _n(180, 24)
-    th = (np.arange(n_th) + 0.5) * np.pi / n_th
-    ph = (np.arange(n_ph) + 0.5) * 2 * np.pi / n_ph
-    TH, PH = np.meshgrid(th, ph, indexing="ij")
-    wo = np.stack([np.sin(TH) * np.cos(PH), np.sin(TH) * np.sin(PH), np.cos(TH)], -1).reshape(-1, 3)
-    d_omega = (np.sin(TH) * (np.pi / n_th) * (2 * np.pi / n_ph)).reshape(-1)
+    wo, d_omega = _sphere_midpoints(n_th, n_ph)
     for theta in (20.0, 65.0):
         value, pdf = eval_pdf(bsdf, _dir(theta, 0.0), wo)
         expect = r + t + _specular_albedo(theta)

@@ -73,12 +73,16 @@ def check_nonnegative(a: np.ndarray, name: str) -> np.ndarray:
     return a
 
 
+def _number(value, name: str, expected: str) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError) as exc:
+        raise CanopyError(f"{name}={value!r} is not a number; pass {expected}") from exc
+
+
 def positive(value, name: str) -> float:
     """A finite, strictly positive float, or raise."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise CanopyError(f"{name}={value!r} is not a number; pass a positive float") from exc
+    v = _number(value, name, "a positive float")
     if not np.isfinite(v) or v <= 0.0:
         raise CanopyError(f"{name}={value!r} must be a finite number > 0")
     return v
@@ -86,10 +90,7 @@ def positive(value, name: str) -> float:
 
 def open_unit(value, name: str) -> float:
     """A float strictly inside (0, 1), or raise."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise CanopyError(f"{name}={value!r} is not a number; pass a float in (0, 1)") from exc
+    v = _number(value, name, "a float in (0, 1)")
     if not (0.0 < v < 1.0):
         raise CanopyError(f"{name}={value!r} must lie strictly between 0 and 1")
     return v

@@ -1,0 +1,28 @@
+// What both leaf fragment shaders (leaf_lambert.frag.glsl, leaf_hl2.frag.glsl) read: the front maps,
+// the sun, the camera, the alpha test, and forward.vert.glsl's outputs.
+uniform sampler2D u_albedo;        // front RGB diffuse reflectance, A = leaf mask (unit 0)
+uniform sampler2D u_translucency;  // front RGB diffuse transmittance (unit 1)
+uniform vec3 u_camera_pos;
+uniform vec3 u_sun_dir;            // towards the sun, unit
+uniform vec3 u_sun_irradiance;
+uniform float u_alpha_cutoff;
+uniform int u_translucency_enabled;
+uniform vec3 u_translucency_scale = vec3(1.0);  // ShadingParams: scale times tint, on all transmitted light
+
+in vec3 v_world;
+in vec3 v_normal;
+in vec2 v_uv;
+in vec3 v_ao_front;
+in vec3 v_ao_back;
+
+out vec4 frag_color;
+
+// The front albedo (RGB, A = coverage) at this fragment; the fragment is discarded where A is below
+// the alpha cutoff (the alpha test, thesis section 6.2.2).
+vec4 leaf_albedo_alpha_tested()
+{
+    vec4 albedo = texture(u_albedo, v_uv);
+    if (albedo.a < u_alpha_cutoff)
+        discard;
+    return albedo;
+}
