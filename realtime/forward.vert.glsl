@@ -17,9 +17,6 @@ in vec4 in_tangent; // +u tangent, w = handedness (leaves; read only by the thes
 #ifdef ANIMATE
 // per-pass animation (realtime/animation/runtime.py "per-pass"): every pass bends the vertex itself
 #include "animation/animate.glsl"
-uniform int u_leaf_pass;
-in float in_branch;
-in vec4 in_weights;
 #endif
 
 out vec3 v_world;
@@ -35,7 +32,7 @@ void main()
     vec3 n = in_normal;
     vec4 tg = in_tangent;
 #ifdef ANIMATE
-    animate_vertex(p, n, tg, in_uv, in_branch, in_weights, u_leaf_pass != 0);
+    animate_rest_vertex(p, n, tg, in_uv);
 #endif
     vec4 world = in_model * vec4(p, 1.0);
     v_world = world.xyz;

@@ -28,13 +28,9 @@ in vec4 v_tangent;
 void main()
 {
     vec4 albedo = leaf_albedo_alpha_tested();
-#ifdef UNSHADED
-    frag_color = vec4(albedo.rgb * u_sky_radiance, 1.0);
-    return;
-#endif
-    vec3 N = normalize(v_normal);
-    vec3 V = normalize(u_camera_pos - v_world);
-    bool front = dot(N, V) >= 0.0;               // the same view-side test as the Lambert shader
+    LEAF_UNSHADED_RETURN(albedo)
+    vec3 N, V;
+    bool front = leaf_view(N, V);                // the same view-side test as the Lambert shader
     vec3 Ns = front ? N : -N;                    // geometric normal of the viewed side
     vec3 T, B;
     tangent_frame(N, v_tangent, T, B);

@@ -8,14 +8,9 @@
 void main()
 {
     vec4 albedo = leaf_albedo_alpha_tested();
-#ifdef UNSHADED
-    // benchmark baseline (thesis Table 6.1 "unshaded"): textured, lit by the sky term alone
-    frag_color = vec4(albedo.rgb * u_sky_radiance, 1.0);
-    return;
-#endif
-    vec3 n = normalize(v_normal);
-    vec3 to_eye = normalize(u_camera_pos - v_world);
-    bool front = dot(n, to_eye) >= 0.0;
+    LEAF_UNSHADED_RETURN(albedo)
+    vec3 n, to_eye;
+    bool front = leaf_view(n, to_eye);
     vec3 n_view = front ? n : -n;   // two-sided: shade the side the viewer sees
     vec3 T = u_translucency_enabled != 0 ? u_translucency_scale * texture(u_translucency, v_uv).rgb : vec3(0.0);
     vec3 E_sun = u_sun_irradiance * sun_visibility(v_world, n, u_sun_dir);

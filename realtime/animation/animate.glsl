@@ -10,6 +10,14 @@
 //
 // Textures are read with texelFetch only (bilinear / trilinear weights computed here), so that every GPU
 // filters identically (hardware filtering uses 8-bit weights on many GPUs).
+//
+// animate_rest_vertex() is the call both including shaders make: it reads the per-vertex animation
+// attributes declared here (in_branch, in_weights: realtime/animation/runtime.py fills them) and the
+// pass flag u_leaf_pass.
+
+uniform int u_leaf_pass;               // 1 while the leaf mesh is drawn
+in float in_branch;                    // the branch whose column of u_branch_data the vertex reads
+in vec4 in_weights;                    // the vertex's hierarchy weights (realtime/animation/hierarchy.py)
 
 uniform sampler2D u_branch_data;       // RGBA32F, 21 rows per block, one column per branch
 uniform sampler2DArray u_motion;       // RG32F, one layer per hierarchy level (R: along r, G: along s)
@@ -174,4 +182,10 @@ void animate_vertex(inout vec3 p, inout vec3 n, inout vec4 tg, vec2 uv, float br
         animate_leaf(p, n, tg, uv, branch, weights);
     else
         animate_branch(p, n, tg, branch, weights);
+}
+
+// animate_vertex() on the rest pose (position, normal, tangent, uv) with this vertex's attributes
+void animate_rest_vertex(inout vec3 position, inout vec3 normal, inout vec4 tangent, vec2 uv)
+{
+    animate_vertex(position, normal, tangent, uv, in_branch, in_weights, u_leaf_pass != 0);
 }

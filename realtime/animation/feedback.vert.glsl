@@ -3,14 +3,10 @@
 // animated buffer in the shadow, depth and colour passes).
 #include "animate.glsl"
 
-uniform int u_leaf_pass;
-
 in vec3 in_position;
 in vec3 in_normal;
 in vec4 in_tangent;
 in vec2 in_uv;
-in float in_branch;
-in vec4 in_weights;
 
 out vec3 out_position;
 out vec3 out_normal;
@@ -21,7 +17,7 @@ void main()
     vec3 p = in_position;
     vec3 n = in_normal;
     vec4 t = in_tangent;
-    animate_vertex(p, n, t, in_uv, in_branch, in_weights, u_leaf_pass != 0);
+    animate_rest_vertex(p, n, t, in_uv);
     out_position = p;
     out_normal = n;
     out_tangent = t;

@@ -26,3 +26,20 @@ vec4 leaf_albedo_alpha_tested()
         discard;
     return albedo;
 }
+
+// The view-side test of both leaf shaders: N the interpolated unit normal, V the unit direction to the
+// eye; true where the front side (the side N points to) is seen.
+bool leaf_view(out vec3 N, out vec3 V)
+{
+    N = normalize(v_normal);
+    V = normalize(u_camera_pos - v_world);
+    return dot(N, V) >= 0.0;
+}
+
+// RenderOptions.shading = "unshaded", the benchmark baseline of thesis Table 6.1: the albedo lit by the
+// sky term alone (lib/sky.glsl's u_sky_radiance), no per-pixel lighting; returns from main().
+#ifdef UNSHADED
+#define LEAF_UNSHADED_RETURN(albedo) { frag_color = vec4((albedo).rgb * u_sky_radiance, 1.0); return; }
+#else
+#define LEAF_UNSHADED_RETURN(albedo)
+#endif
