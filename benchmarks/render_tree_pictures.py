@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from comparison.metrics import tonemap
+from comparison.metrics import luminance, tonemap
 from realtime.forward import RenderOptions, render_scene
 from scenes.catalogue import get_scene
 from scenes.imageio import write_png
@@ -41,7 +41,7 @@ def bark_pictures(trees=("tree-dense-ci", "tree-sparse-ci"), *, size: int = 256,
                   for mode in ("lambert", "normal", "parallax")]
         frames.append(render_reference(scene, camera="bark", spp=spp, passes=4).mean)
         ref = frames[-1]   # one exposure for the four, from the reference's median bark pixel
-        s = 0.12 / np.median((ref[..., :3] @ np.array([0.2126, 0.7152, 0.0722]))[ref[..., 3] > 0.5])
+        s = 0.12 / np.median(luminance(ref)[ref[..., 3] > 0.5])
         name = scene.bark_textures.species
         write_png(f"docs/images/bark-{name}.png", np.concatenate([tonemap(f[..., :3], scale=s) for f in frames], axis=1))
         print(f"bark-{name}: 3 real-time views and a {spp} spp reference at {size}x{size} in "
@@ -55,7 +55,7 @@ def main(names=("tree-dense", "tree-sparse", "grove-3")) -> None:
         frames = [render_scene(scene, camera=cam, options=RenderOptions(supersample=2))
                   for cam in ("far", "near", "inside")]
         # one exposure per tree, from the median of the covered pixels of the far view
-        lum = frames[0][..., :3] @ np.array([0.2126, 0.7152, 0.0722])
+        lum = luminance(frames[0])
         s = 0.5 / np.median(lum[frames[0][..., 3] > 0.5])
         write_png(f"docs/images/{name}.png", np.concatenate([tonemap(f[..., :3], scale=s) for f in frames], axis=1))
         print(f"{name}: 3 views at 512x512 (2x2 supersampled) in {time.perf_counter() - t0:.1f} s")
