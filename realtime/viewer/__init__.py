@@ -1,7 +1,7 @@
 """The interactive viewer (``canopy view``): the demo pipeline in a window with an ImGui panel.
 
-:mod:`.fly` (the fly camera) and :mod:`.gui` (the generic dataclass editor, the frame-time history)
-need no window; :mod:`.app` opens one through moderngl-window (pyglet backend by default) and is
+:mod:`.fly` (the fly camera) and :mod:`.gui` (the panels, the generic dataclass editor, the
+frame-time history) need no window; :mod:`.app` opens one through moderngl-window (pyglet backend by default) and is
 imported only when :func:`run_viewer` is called, so ``import realtime.viewer`` works without a display.
 """
 
