@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from comparison.suites import Threshold
+from comparison.suites import Threshold, threshold_failures
+from scenes.colour import luminance
 
 __all__ = ["animation_section", "ANIMATION_THRESHOLDS"]
 
@@ -117,7 +118,7 @@ def _frame_strip(out_dir: Path, *, size: int = 160, frames: int = 6) -> dict[str
             img = render_scene(scene, camera="near", options=RenderOptions(supersample=1, animation=params))
             row.append(img[..., :3])
         strip = np.concatenate(row, axis=1)
-        lum = strip @ np.array([0.2126, 0.7152, 0.0722])
+        lum = luminance(strip)
         s = 0.5 / max(float(np.median(lum)), 1e-8)
         path = write_png(out_dir / "animation" / f"wind_{label}.png", strip * s / (1.0 + strip * s))
         images[f"wind_{label}_png"] = str(path.relative_to(out_dir))
@@ -131,8 +132,7 @@ def animation_section(out_dir: str | Path) -> dict:
     metrics = _physics()
     metrics["gpu_numpy_error"] = _gpu_error()
     images = _frame_strip(out_dir)
-    failures = [f"{t.metric} = {metrics[t.metric]:.4g} (needs {t.describe()})"
-                for t in ANIMATION_THRESHOLDS if not t.check(metrics[t.metric])]
+    failures = threshold_failures(ANIMATION_THRESHOLDS, metrics)
     return {"metrics": metrics, "thresholds": {t.metric: t.to_json() for t in ANIMATION_THRESHOLDS},
             "passed": not failures, "failures": failures, "images": images,
             "seconds": time.perf_counter() - t0}

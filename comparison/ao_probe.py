@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from scenes.colour import REC709_LUMINANCE, luminance
+
 __all__ = ["ao_probe_section"]
 
 
@@ -56,8 +58,7 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
     e_sky = _sky_irradiance(scene, nrm)
     pred, base = ao_v * e_sky, e_sky
     ref, var = irradiance_probes(scene, pts, nrm, spp=spp, textures=textures, seed=seed)
-    lum = np.array([0.2126, 0.7152, 0.0722])
-    y_ref, y_pred, y_base = ref @ lum, pred @ lum, base @ lum
+    y_ref, y_pred, y_base = luminance(ref), luminance(pred), luminance(base)
     ok = y_ref > 1e-6
     rel_ao = (y_pred - y_ref)[ok] / y_ref[ok]
     rel_base = (y_base - y_ref)[ok] / y_ref[ok]
@@ -94,7 +95,7 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
         "ao_mean_relative_error": float(np.mean(rel_ao)),
         "baseline_mean_relative_error": float(np.mean(rel_base)),
         "ao_within_25_percent": float(np.mean(np.abs(rel_ao) < 0.25)),
-        "probe_relative_noise_median": float(np.median(np.sqrt((var @ lum ** 2)[ok]) / y_ref[ok])),
+        "probe_relative_noise_median": float(np.median(np.sqrt((var @ REC709_LUMINANCE ** 2)[ok]) / y_ref[ok])),
     }
     passed = metrics["ao_median_abs_relative_error"] < metrics["baseline_median_abs_relative_error"]
     return {"metrics": metrics, "images": images, "passed": passed,

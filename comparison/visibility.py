@@ -17,10 +17,12 @@ from dataclasses import replace
 
 import numpy as np
 
+from scenes.colour import luminance
+
 __all__ = ["visibility_table"]
 
 
-def _flat_bark(bark):
+def flat_bark(bark):
     """``bark`` with its mean albedo everywhere, flat normals and a flat height field."""
     h, w = bark.resolution
     normal = np.zeros((h, w, 3), np.float32)
@@ -40,22 +42,21 @@ def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *,
     scene = get_scene(scene_name)
     scene.cameras[camera] = replace(scene.camera(camera), width=size, height=size)
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
-    bark = _flat_bark(scene.bark_texture_set())
+    bark = flat_bark(scene.bark_texture_set())
     base = dict(supersample=supersample, sky=False, ao=False)
     unshadowed = render_scene(scene, camera=camera, textures=textures, bark_textures=bark,
                               options=RenderOptions(shadows=ShadowSettings(filter="off"), **base))
     ref = render_reference(scene, camera=camera, spp=spp, passes=4, textures=textures, max_depth=2, sky=False,
                            bark_textures=bark)
-    lum = lambda img: img[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
-    l0 = lum(unshadowed)
+    l0 = luminance(unshadowed)
     valid = (unshadowed[..., 3] == 1.0) & (ref.mean[..., 3] > 0.999) & (l0 > 1e-6)
-    v_ref = lum(ref.mean) / np.where(valid, l0, 1.0)
+    v_ref = luminance(ref.mean) / np.where(valid, l0, 1.0)
     rows = []
     for filt in filters:
         for n in sizes:
             img = render_scene(scene, camera=camera, textures=textures, bark_textures=bark,
                                options=RenderOptions(shadows=ShadowSettings(size=n, filter=filt), **base))
-            v_rt = lum(img) / np.where(valid, l0, 1.0)
+            v_rt = luminance(img) / np.where(valid, l0, 1.0)
             wrong = valid & ((v_rt > 0.5) != (v_ref > 0.5))
             rows.append({"filter": filt, "size": n, "wrong_fraction": float(wrong.sum() / max(valid.sum(), 1)),
                          "mean_abs_visibility_error": float(np.abs(v_rt - v_ref)[valid].mean())})

@@ -7,10 +7,10 @@
 #include "cook_torrance.glsl"
 #include "hl2.glsl"
 #include "shadow.glsl"
-#include "ambient.glsl"
+#include "leaf_lambert.glsl"
+#include "tangent_frame.glsl"
+#include "leaf_fragment.glsl"
 
-uniform sampler2D u_albedo;             // front RGB reflectance, A = leaf mask (unit 0)
-uniform sampler2D u_translucency;       // front RGB transmittance (unit 1)
 uniform sampler2D u_normal;             // front tangent-space normals (signed components)
 uniform sampler2D u_back_albedo;
 uniform sampler2D u_back_normal;        // z out of the back side, same u/v axes
@@ -19,41 +19,21 @@ uniform sampler2DArray u_hl2_front_lit; // sun on the front: radiance leaving th
 uniform sampler2DArray u_hl2_back_lit;  // sun on the back: radiance leaving the front
 uniform sampler2D u_hl2_tint_front;     // 510 nm mode: translucency / translucency_G of the exit side; rgb: 1
 uniform sampler2D u_hl2_tint_back;
-uniform vec3 u_camera_pos;
-uniform vec3 u_sun_dir;                 // towards the sun, unit
-uniform vec3 u_sun_irradiance;
-uniform float u_alpha_cutoff;
-uniform int u_translucency_enabled;
 uniform int u_translucency_model;       // 0 = HL2 map, 1 = Lambertian
 uniform float u_roughness;              // Beckmann m
 uniform float u_ior;
-uniform vec3 u_translucency_scale = vec3(1.0);  // ShadingParams: scale times tint, on all transmitted light
 
-in vec3 v_world;
-in vec3 v_normal;
-in vec2 v_uv;
-in vec3 v_ao_front;
-in vec3 v_ao_back;
 in vec4 v_tangent;
-
-out vec4 frag_color;
 
 void main()
 {
-    vec4 albedo = texture(u_albedo, v_uv);
-    if (albedo.a < u_alpha_cutoff)
-        discard;
-#ifdef UNSHADED
-    frag_color = vec4(albedo.rgb * u_sky_radiance, 1.0);
-    return;
-#endif
-    vec3 N = normalize(v_normal);
-    vec3 V = normalize(u_camera_pos - v_world);
-    bool front = dot(N, V) >= 0.0;               // the same view-side test as the Lambert shader
+    vec4 albedo = leaf_albedo_alpha_tested();
+    LEAF_UNSHADED_RETURN(albedo)
+    vec3 N, V;
+    bool front = leaf_view(N, V);                // the same view-side test as the Lambert shader
     vec3 Ns = front ? N : -N;                    // geometric normal of the viewed side
-    // tangent frame (Gram-Schmidt), bitangent B = w cross(N, T) (scenes/mesh.py)
-    vec3 T = normalize(v_tangent.xyz - N * dot(N, v_tangent.xyz));
-    vec3 B = (v_tangent.w < 0.0 ? -1.0 : 1.0) * cross(N, T);
+    vec3 T, B;
+    tangent_frame(N, v_tangent, T, B);
 
     vec3 R = front ? albedo.rgb : texture(u_back_albedo, v_uv).rgb;
     vec3 Tr = u_translucency_enabled != 0 ? u_translucency_scale * (front ? texture(u_translucency, v_uv).rgb
@@ -66,12 +46,12 @@ void main()
     float c = dot(Ns, l);
     vec3 direct = vec3(0.0);
     if (c > 0.0) {                               // sun on the viewed side: reflection
-        direct = R * INV_PI * E * max(dot(n, l), 0.0);
+        direct = lambert_reflected(R, dot(n, l), E);
         if (front)
             direct += E * cook_torrance_radiance(n, V, l, u_roughness, u_ior);
     } else if (u_translucency_enabled != 0) {    // sun on the other side: transmission
         if (u_translucency_model == 1) {
-            direct = Tr * INV_PI * E * (-c);
+            direct = lambert_transmitted(Tr, c, E);
         } else {
             vec3 NL = -Ns;                       // tangent space of the lit side: (T, B, its normal)
             vec3 lts = vec3(dot(l, T), dot(l, B), dot(l, NL));
@@ -80,7 +60,7 @@ void main()
             direct = u_translucency_scale * E * max(lts.z, 0.0) * coeff;
         }
     }
-    vec3 E_view = ambient_irradiance(Ns, front ? v_ao_front : v_ao_back, u_sun_irradiance);
-    vec3 E_back = ambient_irradiance(-Ns, front ? v_ao_back : v_ao_front, u_sun_irradiance);
-    frag_color = vec4(direct + INV_PI * (R * E_view + Tr * E_back), 1.0);
+    vec3 E_view, E_back;
+    leaf_sky_irradiance(Ns, front, v_ao_front, v_ao_back, u_sun_irradiance, E_view, E_back);
+    frag_color = vec4(direct + leaf_sky_radiance(R, Tr, E_view, E_back), 1.0);
 }

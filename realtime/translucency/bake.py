@@ -77,7 +77,7 @@ import scipy.fft as sfft
 
 from scenes.errors import CanopyError
 from scenes.imageio import read_exr_channels, write_exr
-from scenes.leaf_material import LeafMaterial, leaf_material
+from scenes.leaf_material import as_leaf_material
 from scenes.textures import LeafTextureSet
 
 from . import hl2 as _hl2
@@ -95,24 +95,11 @@ _SUPERSAMPLE = 5
 _KEEP = 0.999  # default cutoff keeps this fraction of T for the thickest texel
 
 
-def _material(material) -> LeafMaterial:
-    if isinstance(material, LeafMaterial):
-        return material
-    if isinstance(material, str):
-        return leaf_material(material)
-    raise CanopyError(f"HL2 bake: material must be a LeafMaterial or a species name, got {type(material).__name__}")
-
-
 def texel_size_mm(textures: LeafTextureSet, size_mm=None) -> tuple[float, float]:
     """``(du, dv)`` in mm: ``size_mm`` (width, length of the texture square), else the set's own
-    ``size_mm``, else the default leaf quad of :class:`scenes.scene.LeafQuad` (0.08 x 0.12 m)."""
+    ``size_mm``, else the default leaf quad's (:meth:`scenes.textures.LeafTextureSet.nominal_size_mm`)."""
     if size_mm is None:
-        size_mm = getattr(textures, "size_mm", None)
-    if size_mm is None:
-        from scenes.scene import LeafQuad
-
-        q = LeafQuad()
-        size_mm = (q.width * 1000.0, q.length * 1000.0)
+        size_mm = textures.nominal_size_mm()
     w_mm, l_mm = float(size_mm[0]), float(size_mm[1])
     if not (w_mm > 0 and l_mm > 0):
         raise CanopyError(f"bake_hl2: size_mm = {size_mm} must be positive (width, length) in millimetres")
@@ -148,22 +135,13 @@ def _kernel(sigma_a, sigma_s, d, ior, g, du, dv, cutoff):
     return k * (target / total) if total > 0 else k
 
 
-def _fresnel_t32(c: np.ndarray, eta: float) -> np.ndarray:
-    """1 - unpolarised Fresnel reflectance, float32, for cosines c in [0, 1] (from air, eta > 1)."""
-    eta = np.float32(eta)
-    cos_t = np.sqrt(np.float32(1.0) - (np.float32(1.0) - c * c) / (eta * eta))
-    rs = (c - eta * cos_t) / (c + eta * cos_t)
-    rp = (eta * c - cos_t) / (eta * c + cos_t)
-    return np.float32(1.0) - np.float32(0.5) * (rs * rs + rp * rp)
-
-
 def flat_leaf_coefficient(material, thickness_mm, *, mode: str = "510nm", cutoff_mm: float | None = None):
     """The coefficient every texel of a flat, unshadowed leaf of uniform thickness gets:
     ``T_c / pi * 3 int_0^1 F_t(mu) mu^2 dmu`` (``T_c`` the transmittance within the cutoff), by 1-D
     quadrature (independent of the bake's direction set)."""
     from scipy.integrate import quad
 
-    m = _material(material)
+    m = as_leaf_material(material, what="HL2 bake: material")
     sa, ss = m.coefficients(mode)
     if cutoff_mm is None:
         cutoff_mm = default_cutoff_mm(sa, ss, thickness_mm, m.ior, m.g)
@@ -230,7 +208,7 @@ def _transport(textures: LeafTextureSet, material, dirs: np.ndarray, P: np.ndarr
                cutoff_mm, size_mm, side: str, height, horizon_azimuths: int, horizon_distance_mm: float,
                levels, progress: bool, what: str) -> np.ndarray:
     """``sum_k P[j, k] L_k`` per texel for the sun directions ``dirs`` (n, 3): float32 (H, W, C, rows)."""
-    m = _material(material)
+    m = as_leaf_material(material, what="HL2 bake: material")
     if mode not in ("510nm", "rgb"):
         raise CanopyError(f"{what}: mode '{mode}' is unknown; use '510nm' or 'rgb'")
     if side not in ("front", "back"):
@@ -292,7 +270,7 @@ def _transport(textures: LeafTextureSet, material, dirs: np.ndarray, P: np.ndarr
         for k, l in enumerate(dirs):
             c = nx * np.float32(l[0]) + ny * np.float32(l[1]) + nz * np.float32(l[2])
             np.clip(c, 0.0, 1.0, out=c)
-            phi = _fresnel_t32(c, m.ior) * c * inv_nz
+            phi = _mp.fresnel_transmission(c, m.ior) * c * inv_nz
             rxy = math.hypot(l[0], l[1])
             if rxy > 1e-9:
                 pos = (math.atan2(l[1], l[0]) % (2.0 * math.pi)) / (2.0 * math.pi) * n_az
