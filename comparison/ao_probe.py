@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ao_probe_section"]
+__all__ = ["ao_probe_section", "ao_probe_task"]
 
 
 def _sky_irradiance(scene, n: np.ndarray) -> np.ndarray:
@@ -25,26 +25,15 @@ def _sky_irradiance(scene, n: np.ndarray) -> np.ndarray:
     return math.pi * L[None, :] * 0.5 * (1.0 + n[:, 1:2])
 
 
-def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes: int = 48, spp: int = 512,
-                     seed: int = 5) -> dict:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from realtime.bake.cache import cached_ao
-    from reference.probes import irradiance_probes
-    from scenes.atomic import atomic_path
+def _points(tree: str, probes: int, seed: int):
+    """The scene, its asset and textures, and the seeded probe vertices: ``(ib, il, pts, nrm)``."""
+    from scenes.assets import scene_assets
     from scenes.catalogue import get_scene
     from scenes.textures import texture_set_for
 
-    out_dir = Path(out_dir)
     scene = get_scene(tree)
-    from scenes.assets import scene_assets
-
     asset = scene_assets(scene)[0]
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
-    ao = cached_ao(asset, textures, bark_albedo=tuple(float(x) for x in scene.bark_reflectance()))
     rng = np.random.default_rng(seed)
     nb = probes // 2
     ib = rng.choice(asset.branches.vertex_count, nb, replace=False)
@@ -52,10 +41,44 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
     pts = np.vstack([asset.branches.positions[ib], asset.leaves.positions[il]]).astype(np.float64)
     nrm = np.vstack([asset.branches.normals[ib], asset.leaves.normals[il]]).astype(np.float64)
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    return scene, asset, textures, (ib, il, pts, nrm)
+
+
+def _task(scene, textures, pts, nrm, spp: int, seed: int):
+    from comparison.executor import RenderTask
+
+    return RenderTask(fn="comparison.executor:probes", label=f"AO probes ({len(pts)})",
+                      kwargs=dict(scene=scene, points=pts, normals=nrm, spp=spp, textures=textures, seed=seed))
+
+
+def ao_probe_task(*, tree: str = "tree-dense-ci", probes: int = 48, spp: int = 512, seed: int = 5):
+    """The path-traced irradiance probes of :func:`ao_probe_section` as a :class:`comparison.executor.RenderTask`."""
+    scene, _, textures, (_, _, pts, nrm) = _points(tree, probes, seed)
+    return _task(scene, textures, pts, nrm, spp, seed)
+
+
+def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes: int = 48, spp: int = 512,
+                     seed: int = 5, executor=None) -> dict:
+    """The section; the probes render on ``executor`` (:mod:`comparison.executor`; None: in this process)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from comparison.executor import InProcess
+    from realtime.bake.cache import cached_ao
+    from scenes.atomic import atomic_path
+
+    out_dir = Path(out_dir)
+    scene, asset, textures, (ib, il, pts, nrm) = _points(tree, probes, seed)
+    ao = cached_ao(asset, textures, bark_albedo=tuple(float(x) for x in scene.bark_reflectance()))
     ao_v = np.vstack([ao["branches"][ib], ao["leaves_front"][il]]).astype(np.float64)
     e_sky = _sky_irradiance(scene, nrm)
     pred, base = ao_v * e_sky, e_sky
-    ref, var = irradiance_probes(scene, pts, nrm, spp=spp, textures=textures, seed=seed)
+    executor = executor if executor is not None else InProcess()
+    task = _task(scene, textures, pts, nrm, spp, seed)
+    arrays = executor.get(task)
+    ref, var = arrays["E"], arrays["variance"]
     lum = np.array([0.2126, 0.7152, 0.0722])
     y_ref, y_pred, y_base = ref @ lum, pred @ lum, base @ lum
     ok = y_ref > 1e-6
@@ -97,6 +120,8 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
         "probe_relative_noise_median": float(np.median(np.sqrt((var @ lum ** 2)[ok]) / y_ref[ok])),
     }
     passed = metrics["ao_median_abs_relative_error"] < metrics["baseline_median_abs_relative_error"]
+    where = executor.record_of(task) or {}
     return {"metrics": metrics, "images": images, "passed": passed,
+            "reference": {"host": where.get("host"), "variant": where.get("variant")},
             "thresholds": {"ao_median_abs_relative_error": "below the constant-ambient baseline's"},
             "failures": [] if passed else ["the AO is no closer to the probes than a constant ambient term"]}

@@ -88,8 +88,13 @@ def validate(suite: str = typer.Option("quick", help="bundled suite name (quick,
              only: str = typer.Option(None, help="run only the experiments (and sections: leaf, the leaf study) whose name starts with this"),
              quiet: bool = typer.Option(False, "--quiet", help="no progress output"),
              seed: int = typer.Option(None, help="the references' random seed (default: each experiment's own)"),
-             params: Path = typer.Option(None, "--params", help="shading parameters TOML for the real-time side (e.g. canopy tune's tuned.toml)")) -> None:
+             params: Path = typer.Option(None, "--params", help="shading parameters TOML for the real-time side (e.g. canopy tune's tuned.toml)"),
+             workers: int = typer.Option(None, "--workers", help="render the references on a local Dask cluster of N worker processes"),
+             scheduler: str = typer.Option(None, "--scheduler", help="render the references on the Dask cluster at this address (tcp://HOST:PORT)")) -> None:
     """Run a validation suite; write OUT/report.html, OUT/metrics.json and every image. Exits 1 on failure."""
+    from comparison.executor import check_executor_options
+
+    workers, scheduler = check_executor_options(workers=workers, scheduler=scheduler)
     from comparison.suites import get_suite
     from comparison.validate import check_validate_options, run_suite
 
@@ -108,7 +113,7 @@ def validate(suite: str = typer.Option("quick", help="bundled suite name (quick,
     out, spp, resolution = check_validate_options(picked, out=out, spp=spp, resolution=resolution, only=only)
     result = run_suite(picked, out, variant=variant, spp=spp,
                        resolution=(resolution, resolution) if resolution is not None else None, quiet=quiet,
-                       only=only, seed=seed, params_file=params)
+                       only=only, seed=seed, params_file=params, workers=workers, scheduler=scheduler)
     verdict = "passed" if result.passed else "FAILED"
     typer.echo(f"suite {result.suite} {verdict} in {result.timings_s['total']:.1f} s "
                f"({result.environment['mitsuba_variant']}, {result.environment['gl_renderer']})")
@@ -261,8 +266,13 @@ def tune(spec: Path = typer.Argument(None, help="tuning spec .toml (see docs/tun
          size: int = typer.Option(None, help="presets only: image side in pixels (default 128)"),
          spp: int = typer.Option(None, help="presets only: reference samples per pixel"),
          variant: str = typer.Option(None, help="Mitsuba variant (default: detected)"),
-         quiet: bool = typer.Option(False, "--quiet", help="no progress output")) -> None:
+         quiet: bool = typer.Option(False, "--quiet", help="no progress output"),
+         workers: int = typer.Option(None, "--workers", help="render the references on a local Dask cluster of N worker processes"),
+         scheduler: str = typer.Option(None, "--scheduler", help="render the references on the Dask cluster at this address (tcp://HOST:PORT)")) -> None:
     """Fit the real-time shading parameters to path-traced references (optuna; resumable SQLite study)."""
+    from comparison.executor import check_executor_options
+
+    workers, scheduler = check_executor_options(workers=workers, scheduler=scheduler)
     from comparison.tune.run import run_tune
     from comparison.tune.spec import SAMPLERS, load_spec
 
@@ -285,7 +295,8 @@ def tune(spec: Path = typer.Argument(None, help="tuning spec .toml (see docs/tun
             raise CanopyError(f"--spp {spp}: use at least 8")
         the_spec = get_preset(preset, size=size or 128, spp=spp)
     result = run_tune(the_spec, out, trials=trials, timeout=timeout, storage=storage, study_name=study_name,
-                      sampler=sampler, worker=worker, variant=variant, quiet=quiet)
+                      sampler=sampler, worker=worker, variant=variant, quiet=quiet, workers=workers,
+                      scheduler=scheduler)
     if result.get("interrupted"):
         raise typer.Exit(code=130)
     typer.echo(f"tune {the_spec.name}: train {result['train']['default']:.5g} -> {result['train']['tuned']:.5g}, "
@@ -293,6 +304,27 @@ def tune(spec: Path = typer.Argument(None, help="tuning spec .toml (see docs/tun
                f"({result['trials']['completed']} trials)")
     typer.echo(f"tuned: {(Path(out) / 'tuned.toml').resolve()}")
     typer.echo(f"report: {(Path(out) / 'report.html').resolve()}")
+
+
+@app.command()
+def sweep(spec: Path = typer.Argument(..., help="sweep spec .toml: a grid or a seeded random sample (comparison/sweep.py)"),
+          out: Path = typer.Option(..., "--out", help="output folder: results.parquet, results.csv, plots/, report.html"),
+          variant: str = typer.Option(None, help="Mitsuba variant (default: detected, per worker)"),
+          quiet: bool = typer.Option(False, "--quiet", help="no progress output"),
+          workers: int = typer.Option(None, "--workers", help="render the references on a local Dask cluster of N worker processes"),
+          scheduler: str = typer.Option(None, "--scheduler", help="render the references on the Dask cluster at this address (tcp://HOST:PORT)")) -> None:
+    """The leaf comparison over a grid or random sample of parameters: a tidy table and plots per metric."""
+    from comparison.executor import check_executor_options
+    from comparison.sweep import check_sweep_options, run_sweep
+    from scenes.mitsuba_variant import check_variant_name
+
+    check_variant_name(variant)
+    workers, scheduler = check_executor_options(workers=workers, scheduler=scheduler)
+    the_spec, out = check_sweep_options(spec, out)
+    result = run_sweep(the_spec, out, workers=workers, scheduler=scheduler, variant=variant, quiet=quiet)
+    typer.echo(f"sweep {result['name']}: {result['points']} points in {result['seconds']:.1f} s")
+    typer.echo(f"table: {Path(result['table']).resolve()}")
+    typer.echo(f"report: {Path(result['report']).resolve()}")
 
 
 def main() -> None:

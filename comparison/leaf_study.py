@@ -57,7 +57,7 @@ import numpy as np
 
 from comparison.suites import Threshold
 
-__all__ = ["score_key", "SUMMARY_LABELS", "LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section",
+__all__ = ["score_key", "direction_reference_tasks", "leaf_point_scores", "POINT_SHADERS", "study_reference_tasks", "SUMMARY_LABELS", "LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section",
            "sun_vector", "COMPARISONS"]
 
 #: (row name, test image, against) -- "reference" is the path tracer
@@ -444,37 +444,88 @@ def study_leaf(study: LeafStudy):
     return textures, leaf_material(study.species), volume_leaf_mesh(textures, grid=study.grid)
 
 
-def _direction_references(study: LeafStudy, textures, material, mesh, k: int) -> dict:
-    """The path-traced references of direction ``k``: ``{model: (mean, variance), "spp": {model: spp}}``
-    for the transport medium, the multipole's and (with ``study.ablation``) the g = 0 medium. Seeded by
-    the study's seed, the direction and the model, so a run elsewhere (the GPU) gives the same images
-    as one here, up to the variant's floating point."""
-    from reference.leaf import render_volume_leaf
+def direction_reference_tasks(study: LeafStudy, textures, material, mesh, k: int) -> dict:
+    """The path-traced references of direction ``k`` as :class:`comparison.executor.RenderTask` s,
+    ``{model: task}``: the transport medium, the multipole's and (with ``study.ablation``) the g = 0
+    medium. Seeded by the study's seed, the direction and the model, so a run elsewhere (a cluster
+    worker, the GPU) gives the same images as one here, up to the variant's floating point."""
+    from comparison.executor import RenderTask
 
     elev, azim, side = study.directions[k]
     l = sun_vector(elev, azim, side)
     seen = "back" if side == "front" else "front"
     models = ("transport", "multipole") + (("transport-isotropic",) if study.ablation else ())
-    out: dict = {"spp": {}}
+    out = {}
     for j, model in enumerate(models):
         spp = int(study.transport_spp or study.spp) if model == "transport" else int(study.spp)
-        out[model] = render_volume_leaf(textures, material, sun_direction=l, width=study.resolution,
-                                        height=study.resolution, spp=spp, camera=f"orthographic-{seen}",
-                                        estimator="boundary-nee", mesh=mesh, model=model,
-                                        seed=study.seed * 7919 + 1000 * j + k)
-        out["spp"][model] = spp
+        out[model] = RenderTask(
+            fn="comparison.executor:volume_leaf", label=f"leaf {direction_tag(elev, azim, side)} {model}",
+            kwargs=dict(textures=textures, material=material, sun_direction=l, width=study.resolution,
+                        height=study.resolution, spp=spp, camera=f"orthographic-{seen}", estimator="boundary-nee",
+                        mesh=mesh, model=model, seed=study.seed * 7919 + 1000 * j + k))
     return out
 
 
-def study_references(study: LeafStudy, *, progress=None) -> dict:
-    """Every direction's :func:`_direction_references`, keyed by :func:`direction_tag` (what
-    ``leaf_section(references=...)`` takes; :func:`save_references` writes it)."""
+def _direction_references(study: LeafStudy, textures, material, mesh, k: int, executor=None) -> dict:
+    """The references of :func:`direction_reference_tasks`, rendered by ``executor`` (None: in this
+    process): ``{model: (mean, variance), "spp": {model: spp}}``."""
+    from comparison.executor import InProcess
+
+    executor = executor if executor is not None else InProcess()
+    out: dict = {"spp": {}}
+    for model, task in direction_reference_tasks(study, textures, material, mesh, k).items():
+        arrays = executor.get(task)
+        out[model] = (arrays["mean"], arrays["variance"])
+        out["spp"][model] = int(task.kwargs["spp"])
+    return out
+
+
+#: the real-time (and NumPy) leaf models one leaf point can score (:func:`leaf_point_scores`)
+POINT_SHADERS = ("hl2-510nm", "hl2-rgb", "lambertian", "multipole", "hl2-rgb-numpy")
+
+
+def leaf_point_scores(textures, material, sun_dir, *, resolution: int, shader: str, reference: np.ndarray,
+                      variance: np.ndarray, dof: float) -> dict:
+    """One direction's comparison of the study (module docstring): ``shader`` (:data:`POINT_SHADERS`)
+    against the path-traced ``reference`` of the leaf seen from its unlit side, scored over the leaf
+    interior (relMSE, FLIP, CIEDE2000, within 3 %, luminance ratio, noise ceiling)."""
+    l = np.asarray(sun_dir, dtype=np.float64)
+    seen = "back" if l[2] > 0 else "front"
+    if shader in ("hl2-510nm", "hl2-rgb"):
+        test = _realtime(textures, material, l, resolution, seen, hl2_mode=shader.split("-")[1])
+    elif shader == "lambertian":
+        test = _realtime(textures, material, l, resolution, seen, translucency_model="lambertian")
+    elif shader in ("multipole", "hl2-rgb-numpy"):
+        from realtime.leaf_shading import hl2_maps
+
+        test = _numpy_terms(textures, material, l, hl2_maps(textures, material, "rgb"))[shader]
+    else:
+        from scenes.errors import CanopyError
+
+        raise CanopyError(f"leaf shader '{shader}': choose one of {', '.join(POINT_SHADERS)}")
+    return _score(reference, test, variance, dof, _interior(textures.alpha))[0]
+
+
+def study_reference_tasks(study: LeafStudy) -> list:
+    """Every reference task of the study (for :meth:`comparison.executor.Executor.prefetch`)."""
     textures, material, mesh = study_leaf(study)
+    return [t for k in range(len(study.directions))
+            for t in direction_reference_tasks(study, textures, material, mesh, k).values()]
+
+
+def study_references(study: LeafStudy, *, progress=None, executor=None) -> dict:
+    """Every direction's :func:`_direction_references`, keyed by :func:`direction_tag` (what
+    ``leaf_section(references=...)`` takes; :func:`save_references` writes it). ``executor``: where
+    they render (:mod:`comparison.executor`; None: in this process)."""
+    textures, material, mesh = study_leaf(study)
+    if executor is not None:
+        executor.prefetch(t for k in range(len(study.directions))
+                          for t in direction_reference_tasks(study, textures, material, mesh, k).values())
     out = {}
     for k, (elev, azim, side) in enumerate(study.directions):
         if progress is not None:
             progress(f"leaf {direction_tag(elev, azim, side)}: reference", k, len(study.directions))
-        out[direction_tag(elev, azim, side)] = _direction_references(study, textures, material, mesh, k)
+        out[direction_tag(elev, azim, side)] = _direction_references(study, textures, material, mesh, k, executor)
     return out
 
 
@@ -511,11 +562,12 @@ def load_references(path: str | Path) -> dict:
 
 
 def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, progress=None,
-                 references: dict | None = None) -> dict:
+                 references: dict | None = None, executor=None) -> dict:
     """Run the leaf experiment, write its pictures under ``out_dir/leaf/`` and return the report
     section (``rows`` per direction, ``summary``, ``slab``, ``plots``, ``thresholds``, ``passed``).
     ``references``: :func:`study_references` of this study rendered elsewhere (e.g. on a GPU,
-    benchmarks/gpu_leaf_references.py); by default they are rendered here."""
+    benchmarks/gpu_leaf_references.py); by default they are rendered by ``executor``
+    (:mod:`comparison.executor`; None: in this process)."""
     from comparison.errormaps import diverging, heatmap
     from comparison.metrics import exposure_scale, tonemap
     from realtime.leaf_shading import hl2_maps
@@ -525,6 +577,9 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     out_dir = Path(out_dir)
     d = out_dir / "leaf"
     textures, material, mesh = study_leaf(study)
+    if references is None and executor is not None:  # a cluster starts them all now
+        executor.prefetch(t for k in range(len(study.directions))
+                          for t in direction_reference_tasks(study, textures, material, mesh, k).values())
     hl2 = hl2_maps(textures, material, "rgb")
     interior = _interior(textures.alpha)
     rows = []
@@ -538,7 +593,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
             progress(f"leaf {tag}: reference", k, n_dir)
         t = time.perf_counter()
         refs = references[tag] if references is not None else _direction_references(
-            study, textures, material, mesh, k)
+            study, textures, material, mesh, k, executor)
         (ref, var), (ref_mp, var_mp) = refs["transport"], refs["multipole"]
         if ref.shape[:2] != textures.alpha.shape or ref_mp.shape != ref.shape:
             from scenes.errors import CanopyError

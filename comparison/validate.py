@@ -66,6 +66,8 @@ class SuiteResult:
     visibility: dict | None = None
     ao_probes: dict | None = None
     leaf: dict | None = None
+    #: where the references ran (:meth:`comparison.executor.Executor.report`: each task's host and variant)
+    references: dict | None = None
 
     @property
     def passed(self) -> bool:
@@ -95,6 +97,7 @@ class SuiteResult:
             **({"visibility": self.visibility} if self.visibility is not None else {}),
             **({"ao_probes": self.ao_probes} if self.ao_probes is not None else {}),
             **({"leaf": self.leaf} if self.leaf is not None else {}),
+            **({"references": self.references} if self.references is not None else {}),
         }
 
 
@@ -173,13 +176,8 @@ def _experiment_params(exp: Experiment, hooks: RenderHooks):
     return load_params(exp.params)
 
 
-def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progress=None,
-                   spp: int | None = None, resolution: tuple[int, int] | None = None,
-                   texture_cache: dict | None = None, reference_cache: dict | None = None,
-                   seed: int | None = None, alpha: float = 0.01) -> ExperimentResult:
-    from realtime.forward import RenderOptions, render_scene
-    from reference.render import render_reference
-
+def _experiment_scene(exp: Experiment, resolution: tuple[int, int] | None, texture_cache: dict | None):
+    """The experiment's scene (its camera at the run's size) and leaf textures."""
     scene = get_scene(exp.scene)
     width, height = resolution or (exp.width, exp.height)
     scene.cameras[exp.camera] = replace(scene.camera(exp.camera), width=width, height=height)
@@ -187,7 +185,36 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
     texture_cache = texture_cache if texture_cache is not None else {}
     if key not in texture_cache:
         texture_cache[key] = texture_set_for(scene.leaf_textures, scene.base_dir)
-    textures = texture_cache[key]
+    return scene, texture_cache[key], (width, height)
+
+
+def _reference_task(exp: Experiment, scene, textures, *, n_spp: int, passes: int, seed: int):
+    """The experiment's reference render as a :class:`comparison.executor.RenderTask`."""
+    from comparison.executor import RenderTask
+
+    return RenderTask(fn="comparison.executor:scene_reference", label=f"{exp.name} reference",
+                      kwargs=dict(scene=scene, camera=exp.camera, spp=n_spp, passes=passes, seed=seed,
+                                  textures=textures, **dict(exp.reference)))
+
+
+def experiment_reference_task(exp: Experiment, *, spp: int | None = None, resolution: tuple[int, int] | None = None,
+                              seed: int | None = None, texture_cache: dict | None = None):
+    """The reference task :func:`run_experiment` asks its executor for (what a cluster run prefetches)."""
+    scene, textures, _ = _experiment_scene(exp, resolution, texture_cache)
+    n_spp = spp or exp.spp
+    return _reference_task(exp, scene, textures, n_spp=n_spp, passes=min(exp.passes, n_spp),
+                           seed=exp.seed if seed is None else int(seed))
+
+
+def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progress=None,
+                   spp: int | None = None, resolution: tuple[int, int] | None = None,
+                   texture_cache: dict | None = None, reference_cache: dict | None = None,
+                   seed: int | None = None, alpha: float = 0.01, executor=None) -> ExperimentResult:
+    from comparison.executor import InProcess
+    from realtime.forward import RenderOptions, render_scene
+    from reference.render import ReferenceImage
+
+    scene, textures, (width, height) = _experiment_scene(exp, resolution, texture_cache)
     timings: dict[str, float] = {}
 
     t0 = time.perf_counter()
@@ -208,12 +235,16 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
     ref_key = (exp.scene, exp.camera, width, height, n_spp, passes, ref_seed, tuple(sorted(ref_kwargs.items())))
     reference_cache = reference_cache if reference_cache is not None else {}
     if ref_key not in reference_cache:  # several experiments may measure against one reference
-        reference_cache[ref_key] = render_reference(scene, camera=exp.camera, spp=n_spp, passes=passes,
-                                                    seed=ref_seed, textures=textures, progress=progress,
-                                                    **ref_kwargs)
+        executor = executor if executor is not None else InProcess()
+        task = _reference_task(exp, scene, textures, n_spp=n_spp, passes=passes, seed=ref_seed)
+        arrays = executor.get(task, progress=progress)
+        where = executor.record_of(task) or {}
+        reference_cache[ref_key] = (ReferenceImage(
+            mean=arrays["mean"], variance=arrays["variance"], spp=int(arrays["spp"]), passes=int(arrays["passes"]),
+            variant=where.get("variant", "unknown"), seconds=float(where.get("seconds", 0.0))), where)
     elif progress is not None:
         progress(passes, passes)
-    ref = reference_cache[ref_key]
+    ref, where = reference_cache[ref_key]
     timings["reference"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -235,7 +266,7 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
         images={k: str(Path(v).relative_to(out_dir)) for k, v in images.items()},
         timings_s=timings,
         reference={"spp": ref.spp, "passes": ref.passes, "variant": ref.variant, "width": width, "height": height,
-                   "tonemap_scale": scale, "seed": ref_seed,
+                   "tonemap_scale": scale, "seed": ref_seed, "host": where.get("host"),
                    "leaf_model": _REFERENCE_LEAF_MODELS[ref_kwargs.get("leaf_model", "lambert")]},
     )
 
@@ -307,7 +338,8 @@ def _check_replaceable(out: Path) -> None:
 def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, hooks: RenderHooks | None = None,
               spp: int | None = None, resolution: tuple[int, int] | None = None, console=None,
               quiet: bool = False, only: str | None = None, seed: int | None = None,
-              params_file: str | Path | None = None) -> SuiteResult:
+              params_file: str | Path | None = None, workers: int | None = None, scheduler: str | None = None,
+              executor=None) -> SuiteResult:
     """Run ``suite``, write ``out_dir/metrics.json``, ``out_dir/report.html`` and every image.
 
     ``only``: run just the experiments whose name starts with this prefix (e.g. ``"leaf"``), plus the
@@ -315,7 +347,9 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
     without ``only``. ``seed``: the references' random seed instead of each experiment's own.
     ``params_file``: a :mod:`realtime.params` TOML file (e.g. ``canopy tune``'s ``tuned.toml``) whose
     values the experiments' real-time renders use (an experiment's own ``params`` wins); the report
-    names it.
+    names it. ``workers`` / ``scheduler``: render the references on a local Dask cluster of that many
+    processes, or on the cluster of that scheduler (:mod:`comparison.executor`); ``executor``: one already
+    open (kept open); none of them: in this process, as before.
 
     The run writes into a temporary folder beside ``out_dir`` that replaces ``out_dir`` at the end
     (:func:`scenes.atomic.atomic_dir`): a report never mixes two runs, and an interrupted or failed run
@@ -329,16 +363,51 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
             raise CanopyError(f"suite '{suite.name}' has no experiment starting with '{only}'; it has "
                               f"{', '.join(e.name for e in suite.experiments)}")
     _check_replaceable(Path(out_dir))
+    from comparison.executor import check_executor_options, open_executor
+
+    workers, scheduler = check_executor_options(workers=workers, scheduler=scheduler)
     with atomic_dir(out_dir) as staging:
-        return _run_suite_into(suite, staging, variant=variant, hooks=hooks, spp=spp, resolution=resolution,
-                               console=console, quiet=quiet, only=only, seed=seed, params_file=params_file)
+        if executor is not None:
+            return _run_suite_into(suite, staging, variant=variant, hooks=hooks, spp=spp, resolution=resolution,
+                                   console=console, quiet=quiet, only=only, seed=seed, params_file=params_file,
+                                   executor=executor)
+        from rich.console import Console
+
+        with open_executor(workers=workers, scheduler=scheduler, variant=variant,
+                           console=console or Console(stderr=True, quiet=quiet)) as ex:
+            return _run_suite_into(suite, staging, variant=variant, hooks=hooks, spp=spp, resolution=resolution,
+                                   console=console, quiet=quiet, only=only, seed=seed, params_file=params_file,
+                                   executor=ex)
+
+
+def _suite_tasks(suite: Suite, *, only: str | None, spp: int | None, resolution: tuple[int, int] | None,
+                 seed: int | None, texture_cache: dict) -> list:
+    """Every reference task of a run of ``suite`` (``only`` already applied to its experiments)."""
+    tasks = [experiment_reference_task(e, spp=spp, resolution=resolution, seed=seed, texture_cache=texture_cache)
+             for e in suite.experiments]
+    if suite.visibility and not only:
+        from comparison.visibility import visibility_reference_task
+
+        tasks.append(visibility_reference_task())
+    if suite.leaf_study and (not only or "leaf".startswith(only)):
+        from comparison.leaf_study import STUDIES, study_reference_tasks
+
+        tasks += study_reference_tasks(STUDIES[suite.leaf_study])
+    if suite.ao_probes and not only:
+        from comparison.ao_probe import ao_probe_task
+
+        tasks.append(ao_probe_task())
+    return tasks
 
 
 def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, hooks: RenderHooks | None = None,
                     spp: int | None = None, resolution: tuple[int, int] | None = None, console=None,
                     quiet: bool = False, only: str | None = None, seed: int | None = None,
-                    params_file: str | Path | None = None) -> SuiteResult:
+                    params_file: str | Path | None = None, executor=None) -> SuiteResult:
     """:func:`run_suite`'s work, written into ``out_dir`` (the temporary folder)."""
+    from comparison.executor import InProcess
+
+    executor = executor if executor is not None else InProcess(variant=variant)
     if only:
         picked = tuple(e for e in suite.experiments if e.name.startswith(only))
         if not picked and not ("leaf".startswith(only) and suite.leaf_study):
@@ -374,6 +443,12 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
     result.timings_s["setup"] = time.perf_counter() - t_start
     texture_cache: dict = {}
     reference_cache: dict = {}
+    if not isinstance(executor, InProcess):  # a cluster: every reference of the run starts now
+        t0 = time.perf_counter()
+        executor.prefetch(_suite_tasks(suite, only=only, spp=spp, resolution=resolution, seed=seed,
+                                       texture_cache=texture_cache))
+        executor.wait_all(console=console)
+        result.timings_s["references"] = time.perf_counter() - t0
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*columns, console=console, transient=False) as bar:
         overall = bar.add_task(f"suite {suite.name}", total=len(suite.experiments))
@@ -381,7 +456,7 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
             task = bar.add_task(f"  {exp.name}: reference passes", total=exp.passes)
             res = run_experiment(exp, out_dir, hooks=hooks, spp=spp, resolution=resolution,
                                  texture_cache=texture_cache, reference_cache=reference_cache,
-                                 seed=seed, alpha=suite.alpha,
+                                 seed=seed, alpha=suite.alpha, executor=executor,
                                  progress=lambda done, total, task=task: bar.update(task, completed=done,
                                                                                      total=total))
             result.experiments.append(res)
@@ -400,7 +475,7 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
 
         t0 = time.perf_counter()
         with console.status("sun visibility: shadow-map filters and sizes against ray-traced shadows"):
-            table = visibility_table()
+            table = visibility_table(executor=executor)
         default = next(r for r in table["rows"] if r["filter"] == "poisson12" and r["size"] == 2048)
         # measured 0.042 on tree-dense-ci near (128x128): the bound leaves headroom for noise
         table["thresholds"] = {"poisson12@2048 wrong_fraction": {"max": 0.08}}
@@ -415,7 +490,7 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
         task = None
         with Progress(*columns, console=console, transient=True) as bar:
             task = bar.add_task("leaf study", total=1)
-            result.leaf = leaf_section(out_dir, study=STUDIES[suite.leaf_study],
+            result.leaf = leaf_section(out_dir, study=STUDIES[suite.leaf_study], executor=executor,
                                        progress=lambda what, done, total: bar.update(task, description=what,
                                                                                      completed=done, total=total))
         result.leaf["metrics"] = {k: _json_float(v) for k, v in result.leaf["metrics"].items()}
@@ -428,10 +503,12 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
 
         t0 = time.perf_counter()
         with console.status("AO against path-traced irradiance probes at the vertices"):
-            result.ao_probes = ao_probe_section(out_dir)
+            result.ao_probes = ao_probe_section(out_dir, executor=executor)
         result.ao_probes["metrics"] = {k: _json_float(v) for k, v in result.ao_probes["metrics"].items()}
         result.timings_s["ao_probes"] = time.perf_counter() - t0
     result.timings_s["total"] = time.perf_counter() - t_start
+    result.references = executor.report()
+    result.environment["references_on"] = executor.description
     if not result.experiments and result.leaf is None:
         raise CanopyError(f"suite '{suite.name}' has no experiments")
     write_text(out_dir / "metrics.json", json.dumps(result.to_json(), indent=2))

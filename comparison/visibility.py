@@ -14,10 +14,11 @@ with a non-zero unshadowed value count. Reported per filter and shadow-map resol
 from __future__ import annotations
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["visibility_table"]
+__all__ = ["visibility_table", "visibility_reference_task"]
 
 
 def _flat_bark(bark):
@@ -29,23 +30,47 @@ def _flat_bark(bark):
                     normal=normal, height=np.full((h, w), 0.5, np.float32), name=f"{bark.name}-flat")
 
 
-def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *, size: int = 128, spp: int = 64,
-                     filters=("pcf", "poisson12", "vsm"), sizes=(1024, 2048, 4096), supersample: int = 4) -> dict:
-    from realtime.forward import RenderOptions, render_scene
-    from realtime.shadow import ShadowSettings
-    from reference.render import render_reference
+def _setup(scene_name: str, camera: str, size: int):
     from scenes.catalogue import get_scene
     from scenes.textures import texture_set_for
 
     scene = get_scene(scene_name)
     scene.cameras[camera] = replace(scene.camera(camera), width=size, height=size)
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
-    bark = _flat_bark(scene.bark_texture_set())
+    return scene, textures, _flat_bark(scene.bark_texture_set())
+
+
+def _task(scene, textures, bark, camera: str, spp: int):
+    from comparison.executor import RenderTask
+
+    return RenderTask(fn="comparison.executor:scene_reference", label=f"visibility {camera} reference",
+                      kwargs=dict(scene=scene, camera=camera, spp=spp, passes=4, textures=textures, max_depth=2,
+                                  sky=False, bark_textures=bark))
+
+
+def visibility_reference_task(scene_name: str = "tree-dense-ci", camera: str = "near", *, size: int = 128,
+                              spp: int = 64):
+    """The ray-traced reference of :func:`visibility_table` (sun only, direct light) as a
+    :class:`comparison.executor.RenderTask`."""
+    scene, textures, bark = _setup(scene_name, camera, size)
+    return _task(scene, textures, bark, camera, spp)
+
+
+def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *, size: int = 128, spp: int = 64,
+                     filters=("pcf", "poisson12", "vsm"), sizes=(1024, 2048, 4096), supersample: int = 4,
+                     executor=None) -> dict:
+    """The table; the reference renders on ``executor`` (:mod:`comparison.executor`; None: in this process)."""
+    from comparison.executor import InProcess
+    from realtime.forward import RenderOptions, render_scene
+    from realtime.shadow import ShadowSettings
+
+    scene, textures, bark = _setup(scene_name, camera, size)
     base = dict(supersample=supersample, sky=False, ao=False)
     unshadowed = render_scene(scene, camera=camera, textures=textures, bark_textures=bark,
                               options=RenderOptions(shadows=ShadowSettings(filter="off"), **base))
-    ref = render_reference(scene, camera=camera, spp=spp, passes=4, textures=textures, max_depth=2, sky=False,
-                           bark_textures=bark)
+    executor = executor if executor is not None else InProcess()
+    task = _task(scene, textures, bark, camera, spp)
+    ref = SimpleNamespace(mean=executor.get(task)["mean"])
     lum = lambda img: img[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
     l0 = lum(unshadowed)
     valid = (unshadowed[..., 3] == 1.0) & (ref.mean[..., 3] > 0.999) & (l0 > 1e-6)
@@ -59,5 +84,7 @@ def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *,
             wrong = valid & ((v_rt > 0.5) != (v_ref > 0.5))
             rows.append({"filter": filt, "size": n, "wrong_fraction": float(wrong.sum() / max(valid.sum(), 1)),
                          "mean_abs_visibility_error": float(np.abs(v_rt - v_ref)[valid].mean())})
+    where = executor.record_of(task) or {}
     return {"scene": scene_name, "camera": camera, "pixels": int(valid.sum()), "reference_spp": spp,
+            "reference_host": where.get("host"), "reference_variant": where.get("variant"),
             "shadowed_fraction_reference": float(((v_ref < 0.5) & valid).sum() / max(valid.sum(), 1)), "rows": rows}

@@ -22,7 +22,7 @@ from comparison.tune.spec import TuneSpec, View
 from realtime.params import ShadingParams
 from scenes.errors import CanopyError
 
-__all__ = ["Evaluator", "reference_image", "view_errors", "objective_value", "REFERENCE_VERSION"]
+__all__ = ["Evaluator", "reference_image", "reference_task", "view_errors", "objective_value", "REFERENCE_VERSION"]
 
 REFERENCE_VERSION = 1
 LEAF_SCENE = "leaf-study"   # comparison.tune.leaf.LEAF_SCENE (kept here to avoid the import)
@@ -68,12 +68,11 @@ def reference_key(spec: TuneSpec, view: View, variant: str) -> str:
                      repr(scene.camera(view.camera)), view.sun, ref, variant, metadata.version("mitsuba"))
 
 
-def reference_image(spec: TuneSpec, view: View, *, progress=None) -> np.ndarray:
-    """The view's path-traced reference (H x W x 4, linear RGB radiance and coverage), from the cache
-    or rendered now (the active Mitsuba variant, :func:`reference.variant.activate`)."""
-    from reference.render import render_reference
+def reference_task(spec: TuneSpec, view: View):
+    """The view's path-traced reference as a :class:`comparison.executor.RenderTask` (cached under
+    :func:`reference_key`; the active Mitsuba variant, :func:`reference.variant.activate`)."""
+    from comparison.executor import RenderTask
     from reference.variant import active_variant
-    from scenes.cache import cached_arrays
     from scenes.textures import texture_set_for
 
     variant = active_variant()
@@ -84,16 +83,21 @@ def reference_image(spec: TuneSpec, view: View, *, progress=None) -> np.ndarray:
     spp, passes, seed = int(ref.pop("spp", 256)), int(ref.pop("passes", 8)), int(ref.pop("seed", 0))
     flat = bool(ref.pop("flat_bark", False))
     ref.pop("params", None)
+    scene = _scene_for(view)
+    textures = texture_set_for(scene.leaf_textures, scene.base_dir)
+    return RenderTask(fn="comparison.executor:scene_reference", label=f"tune {view.name} reference",
+                      kind="tune-reference", key=reference_key(spec, view, variant), variant=variant,
+                      kwargs=dict(scene=scene, camera=view.camera, spp=spp, passes=passes, seed=seed, textures=textures,
+                                  bark_textures=_flat_bark(scene) if flat else None, **ref))
 
-    def build():
-        scene = _scene_for(view)
-        textures = texture_set_for(scene.leaf_textures, scene.base_dir)
-        img = render_reference(scene, camera=view.camera, spp=spp, passes=passes, seed=seed, textures=textures,
-                               bark_textures=_flat_bark(scene) if flat else None, progress=progress, **ref)
-        return {"mean": img.mean, "variance": img.variance}
 
-    arrays, _ = cached_arrays("tune-reference", reference_key(spec, view, variant), build)
-    return arrays["mean"]
+def reference_image(spec: TuneSpec, view: View, *, progress=None, executor=None) -> np.ndarray:
+    """The view's path-traced reference (H x W x 4, linear RGB radiance and coverage), from the cache
+    or rendered now by ``executor`` (:mod:`comparison.executor`; None: in this process)."""
+    from comparison.executor import InProcess
+
+    executor = executor if executor is not None else InProcess()
+    return executor.get(reference_task(spec, view), progress=progress)["mean"]
 
 
 def _render_options(spec: TuneSpec, params: ShadingParams):

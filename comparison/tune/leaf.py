@@ -85,25 +85,31 @@ class LeafTarget:
         """The study's texture layout: the back camera sees +u on its left."""
         return image[:, ::-1] if view.camera.endswith("back") else image
 
-    def reference(self, spec, view, variant: str) -> np.ndarray:
-        """RGBA: the path-traced volume leaf per unit sun irradiance, alpha = the study's leaf interior."""
+    def reference_task(self, spec, view, variant: str):
+        """The view's path-traced volume leaf as a :class:`comparison.executor.RenderTask`."""
         from dataclasses import asdict
 
-        from reference.leaf import render_volume_leaf, volume_leaf_mesh
-        from scenes.cache import cache_key, cached_arrays
+        from comparison.executor import RenderTask
+        from reference.leaf import volume_leaf_mesh
+        from scenes.cache import cache_key
 
         ref = dict(spec.reference)
         spp, seed = int(ref.get("spp", self.study.spp)), int(ref.get("seed", self.study.seed))
         s = self.study
         key = cache_key("tune-leaf-reference", 1, self.textures.digest(), asdict(self.material), view.sun, view.camera,
                         view.width, spp, seed, s.grid, variant)
+        return RenderTask(fn="comparison.executor:volume_leaf", label=f"tune {view.name} leaf reference",
+                          kind="tune-reference", key=key, variant=variant,
+                          kwargs=dict(textures=self.textures, material=self.material, sun_direction=np.asarray(view.sun),
+                                      width=view.width, height=view.height, spp=spp, camera=view.camera,
+                                      estimator="boundary-nee", mesh=volume_leaf_mesh(self.textures, grid=s.grid),
+                                      model="transport", seed=seed))
 
-        def build():
-            mesh = volume_leaf_mesh(self.textures, grid=s.grid)
-            mean, var = render_volume_leaf(self.textures, self.material, sun_direction=np.asarray(view.sun),
-                                           width=view.width, height=view.height, spp=spp, camera=view.camera,
-                                           estimator="boundary-nee", mesh=mesh, model="transport", seed=seed)
-            return {"mean": mean, "variance": var}
+    def reference(self, spec, view, variant: str, executor=None) -> np.ndarray:
+        """RGBA: the path-traced volume leaf per unit sun irradiance, alpha = the study's leaf interior;
+        rendered by ``executor`` (:mod:`comparison.executor`; None: in this process)."""
+        from comparison.executor import InProcess
 
-        mean = cached_arrays("tune-reference", key, build)[0]["mean"]
+        executor = executor if executor is not None else InProcess()
+        mean = executor.get(self.reference_task(spec, view, variant))["mean"]
         return np.dstack([mean, self.interior.astype(np.float64)]).astype(np.float32)

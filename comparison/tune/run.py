@@ -118,10 +118,15 @@ def _version(dist: str) -> str:
 def run_tune(spec: TuneSpec, out_dir: str | Path, *, trials: int | None = None, timeout: float | None = None,
              storage: str | None = None, study_name: str | None = None, sampler: str | None = None,
              worker: int = 0, variant: str | None = None, console=None, quiet: bool = False,
-             report: bool = True, images: bool = True) -> TuneResult:
+             report: bool = True, images: bool = True, workers: int | None = None,
+             scheduler: str | None = None) -> TuneResult:
     """Run (or resume) the study of ``spec``, then write ``tuned.toml``, ``metrics.json`` and
     ``report.html`` in ``out_dir`` (module docstring). ``trials``: completed trials the study should hold
-    (default: the spec's); ``timeout``: seconds for this run's trials."""
+    (default: the spec's); ``timeout``: seconds for this run's trials. ``workers`` / ``scheduler``: the
+    path-traced references render on a Dask cluster (:mod:`comparison.executor`); the trials stay here."""
+    from comparison.executor import check_executor_options
+
+    workers, scheduler = check_executor_options(workers=workers, scheduler=scheduler)
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -151,12 +156,19 @@ def run_tune(spec: TuneSpec, out_dir: str | Path, *, trials: int | None = None, 
         t0 = time.perf_counter()
         refs: dict[str, np.ndarray] = {}
         columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
-        with Progress(*columns, console=console, transient=True) as bar:
-            task = bar.add_task("references", total=len(views))
-            for v in views:
-                bar.update(task, description=f"reference {v.name}")
-                refs[v.name] = _reference(spec, v, evaluator)
-                bar.advance(task)
+        from comparison.executor import InProcess, open_executor
+
+        with open_executor(workers=workers, scheduler=scheduler, variant=variant, console=console) as executor:
+            if not isinstance(executor, InProcess) and spec.reference_kind == "path":
+                executor.prefetch(_reference_task(spec, v, evaluator) for v in views)
+                executor.wait_all(console=console)
+            with Progress(*columns, console=console, transient=True) as bar:
+                task = bar.add_task("references", total=len(views))
+                for v in views:
+                    bar.update(task, description=f"reference {v.name}")
+                    refs[v.name] = _reference(spec, v, evaluator, executor)
+                    bar.advance(task)
+            references_on = executor.report()
         timings["references"] = time.perf_counter() - t0
 
         def score(params: ShadingParams, vs: tuple[View, ...]) -> tuple[float, dict]:
@@ -259,7 +271,9 @@ def run_tune(spec: TuneSpec, out_dir: str | Path, *, trials: int | None = None, 
         env = {**_gl_info(), "mitsuba_variant": chosen_variant, "canopy_version": _version("canopy"),
                "optuna_version": _version("optuna"), "python": platform.python_version(),
                "platform": platform.platform(), "machine": platform.node()}
+        env["references_on"] = references_on["executor"]
         result["environment"] = env
+        result["references"] = references_on
         timings["total"] = time.perf_counter() - t_start
         result["timings_s"] = timings
         if timings["trials"] > 0 and mine:
@@ -303,7 +317,16 @@ def _importances(study) -> dict[str, float]:
         return {}
 
 
-def _reference(spec: TuneSpec, view: View, evaluator: Evaluator) -> np.ndarray:
+def _reference_task(spec: TuneSpec, view: View, evaluator: Evaluator):
+    from comparison.tune.engine import reference_task
+    from reference.variant import active_variant
+
+    if view.scene == "leaf-study":
+        return evaluator.leaf_target().reference_task(spec, view, active_variant())
+    return reference_task(spec, view)
+
+
+def _reference(spec: TuneSpec, view: View, evaluator: Evaluator, executor=None) -> np.ndarray:
     if spec.reference_kind == "realtime":
         values = dict(dict(spec.reference).get("params", ()))
         return evaluator.render(view, ShadingParams(**values))
@@ -311,14 +334,14 @@ def _reference(spec: TuneSpec, view: View, evaluator: Evaluator) -> np.ndarray:
         from comparison.metrics.tonemap import REC709_LUMINANCE
         from reference.variant import active_variant
 
-        ref = evaluator.leaf_target().reference(spec, view, active_variant())
+        ref = evaluator.leaf_target().reference(spec, view, active_variant(), executor)
         inside = ref[..., 3] >= 0.999
         k = 1.0 / max(float((ref[..., :3][inside] @ REC709_LUMINANCE).mean()), 1e-30)
         evaluator.view_scale[view.name] = k
         ref = ref.copy()
         ref[..., :3] *= k
         return ref
-    return reference_image(spec, view)
+    return reference_image(spec, view, executor=executor)
 
 
 def _write_images(out_dir: Path, refs: dict, renders: dict) -> dict:
