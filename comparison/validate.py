@@ -22,10 +22,8 @@ from comparison.errormaps import heatmap
 from comparison.metrics import compare_images, tonemap
 from comparison.suites import Experiment, Suite
 from scenes.atomic import write_text
-from scenes.catalogue import get_scene
 from scenes.errors import CanopyError
 from scenes.imageio import write_exr, write_png
-from scenes.textures import texture_set_for
 
 __all__ = ["ExperimentResult", "SuiteResult", "run_suite", "RenderHooks", "write_comparison_images"]
 
@@ -176,45 +174,16 @@ def _experiment_params(exp: Experiment, hooks: RenderHooks):
     return load_params(exp.params)
 
 
-def _experiment_scene(exp: Experiment, resolution: tuple[int, int] | None, texture_cache: dict | None):
-    """The experiment's scene (its camera at the run's size) and leaf textures."""
-    scene = get_scene(exp.scene)
-    width, height = resolution or (exp.width, exp.height)
-    scene.cameras[exp.camera] = replace(scene.camera(exp.camera), width=width, height=height)
-    key = (repr(scene.leaf_textures), scene.base_dir)
-    texture_cache = texture_cache if texture_cache is not None else {}
-    if key not in texture_cache:
-        texture_cache[key] = texture_set_for(scene.leaf_textures, scene.base_dir)
-    return scene, texture_cache[key], (width, height)
-
-
-def _reference_task(exp: Experiment, scene, textures, *, n_spp: int, passes: int, seed: int):
-    """The experiment's reference render as a :class:`comparison.executor.RenderTask`."""
-    from comparison.executor import RenderTask
-
-    return RenderTask(fn="comparison.executor:scene_reference", label=f"{exp.name} reference",
-                      kwargs=dict(scene=scene, camera=exp.camera, spp=n_spp, passes=passes, seed=seed,
-                                  textures=textures, **dict(exp.reference)))
-
-
-def experiment_reference_task(exp: Experiment, *, spp: int | None = None, resolution: tuple[int, int] | None = None,
-                              seed: int | None = None, texture_cache: dict | None = None):
-    """The reference task :func:`run_experiment` asks its executor for (what a cluster run prefetches)."""
-    scene, textures, _ = _experiment_scene(exp, resolution, texture_cache)
-    n_spp = spp or exp.spp
-    return _reference_task(exp, scene, textures, n_spp=n_spp, passes=min(exp.passes, n_spp),
-                           seed=exp.seed if seed is None else int(seed))
-
-
 def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progress=None,
                    spp: int | None = None, resolution: tuple[int, int] | None = None,
                    texture_cache: dict | None = None, reference_cache: dict | None = None,
                    seed: int | None = None, alpha: float = 0.01, executor=None) -> ExperimentResult:
     from comparison.executor import InProcess
+    from comparison.tasks import experiment_scene, reference_task
     from realtime.forward import RenderOptions, render_scene
     from reference.render import ReferenceImage
 
-    scene, textures, (width, height) = _experiment_scene(exp, resolution, texture_cache)
+    scene, textures, (width, height) = experiment_scene(exp, resolution, texture_cache)
     timings: dict[str, float] = {}
 
     t0 = time.perf_counter()
@@ -236,7 +205,7 @@ def run_experiment(exp: Experiment, out_dir: Path, *, hooks: RenderHooks, progre
     reference_cache = reference_cache if reference_cache is not None else {}
     if ref_key not in reference_cache:  # several experiments may measure against one reference
         executor = executor if executor is not None else InProcess()
-        task = _reference_task(exp, scene, textures, n_spp=n_spp, passes=passes, seed=ref_seed)
+        task = reference_task(exp, scene, textures, n_spp=n_spp, passes=passes, seed=ref_seed)
         arrays = executor.get(task, progress=progress)
         where = executor.record_of(task) or {}
         reference_cache[ref_key] = (ReferenceImage(
@@ -383,6 +352,8 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
 def _suite_tasks(suite: Suite, *, only: str | None, spp: int | None, resolution: tuple[int, int] | None,
                  seed: int | None, texture_cache: dict) -> list:
     """Every reference task of a run of ``suite`` (``only`` already applied to its experiments)."""
+    from comparison.tasks import experiment_reference_task
+
     tasks = [experiment_reference_task(e, spp=spp, resolution=resolution, seed=seed, texture_cache=texture_cache)
              for e in suite.experiments]
     if suite.visibility and not only:
