@@ -314,17 +314,31 @@ class Executor:
 
     def record_of(self, task: RenderTask) -> dict | None:
         """Where ``task`` ran: ``label``, ``host``, ``pid``, ``variant``, ``seconds``, ``cached``."""
-        return self.records.get(self.bind(task).cache_key())
+        rec = self.records.get(self.bind(task).cache_key())
+        return None if rec is None else {k: v for k, v in rec.items() if k != "_seq"}
 
     def _record(self, task: RenderTask, result: dict, *, cached: bool) -> None:
+        self._seq = getattr(self, "_seq", 0) + 1
         self.records[task.cache_key()] = {"label": task.label, "key": task.cache_key(), "host": result["host"],
                                           "pid": int(result["pid"]), "variant": result["variant"],
-                                          "seconds": float(result["seconds"]), "cached": cached}
+                                          "seconds": float(result["seconds"]), "cached": cached, "_seq": self._seq}
 
-    def report(self) -> dict:
+    def _touch(self, key: str) -> None:
+        """Count ``key``'s record as used by the current run (:meth:`mark`)."""
+        if key in self.records:
+            self._seq = getattr(self, "_seq", 0) + 1
+            self.records[key]["_seq"] = self._seq
+
+    def mark(self) -> int:
+        """A point in the executor's life: :meth:`report` ``since`` it lists only the tasks used after it
+        (one executor may serve several runs)."""
+        return getattr(self, "_seq", 0)
+
+    def report(self, *, since: int = 0) -> dict:
         """For ``metrics.json``: where the references ran, and each task's host and variant."""
+        tasks = [{k: v for k, v in r.items() if k != "_seq"} for r in self.records.values() if r["_seq"] > since]
         return {"executor": self.description, "dashboard": self.dashboard,
-                "tasks": sorted(self.records.values(), key=lambda r: r["label"])}
+                "tasks": sorted(tasks, key=lambda r: r["label"])}
 
     def close(self) -> None:
         pass
@@ -395,6 +409,10 @@ class DaskExecutor(Executor):
         by_future = {f.key: k for k, f in futures.items()}
         for fut in as_completed(list(futures.values())):
             key = by_future[fut.key]
+            with self._cond:
+                task = self._tasks.get(key)
+            if task is None:  # cancelled and forgotten
+                continue
             try:
                 result = fut.result()
             except BaseException as exc:  # noqa: BLE001 (re-raised in the main thread by get)
@@ -404,19 +422,20 @@ class DaskExecutor(Executor):
                 continue
             try:
                 if self.cache:
-                    _store_entry(self._tasks[key], result)
+                    _store_entry(task, result)
             except BaseException as exc:  # noqa: BLE001
                 with self._cond:
                     self._errors[key] = exc
                     self._cond.notify_all()
                 continue
-            self._record(self._tasks[key], result, cached=False)
+            self._record(task, result, cached=False)
             with self._cond:
                 self._done[key] = result
                 done = len(self._done) + len(self._errors)
+                total = len(self._tasks)
                 self._cond.notify_all()
             for cb in list(self._on_done):
-                cb(done, len(self._tasks), f"{self._tasks[key].label} ({result['host']}, {result['variant']})")
+                cb(done, total, f"{task.label} ({result['host']}, {result['variant']})")
 
     def _wait(self, key: str) -> dict:
         while True:
@@ -469,16 +488,24 @@ class DaskExecutor(Executor):
         key = task.cache_key()
         if key not in self._tasks:
             self.prefetch([task])
-        return self._wait(key)["arrays"]
+        arrays = self._wait(key)["arrays"]
+        self._touch(key)
+        return arrays
 
     # -- shutdown
 
     def cancel(self) -> None:
-        """Cancel every task not finished yet (Ctrl-C; a failure)."""
-        pending = [f for k, f in self._futures.items() if k not in self._done]
+        """Cancel every task not finished yet (Ctrl-C; a failure) and forget it: asked for again, it is
+        submitted again. Nothing of a cancelled task reaches the cache."""
+        with self._cond:
+            pending = {k: f for k, f in self._futures.items() if k not in self._done}
+            for k in pending:
+                self._futures.pop(k, None)
+                self._tasks.pop(k, None)
+                self._errors.pop(k, None)
         if pending:
             try:
-                self.client.cancel(pending, force=True)
+                self.client.cancel(list(pending.values()), force=True)
             except Exception:  # noqa: BLE001 (the cluster may be gone already)
                 pass
 

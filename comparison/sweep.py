@@ -273,6 +273,7 @@ def _run_into(spec, points, staging: Path, final: Path, *, executor, console, va
     from reference.variant import activate
 
     t0 = time.perf_counter()
+    mark = executor.mark()
     with console.status("probing Mitsuba variants (cached after the first run)"):
         activate(variant)
     leaves = _Leaves()
@@ -302,7 +303,7 @@ def _run_into(spec, points, staging: Path, final: Path, *, executor, console, va
     plots = _plots(staging, rows, swept)
     seconds = time.perf_counter() - t0
     summary = {"name": spec.name, "mode": spec.mode, "points": len(rows), "swept": swept, "spec": spec.path,
-               "seconds": seconds, "references": executor.report()}
+               "seconds": seconds, "references": executor.report(since=mark)}
     from scenes.atomic import write_text
 
     write_text(staging / "sweep.json", json.dumps({**summary, "rows": rows}, indent=2, default=str))

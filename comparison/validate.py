@@ -379,6 +379,7 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
     from comparison.executor import InProcess
 
     executor = executor if executor is not None else InProcess(variant=variant)
+    mark = executor.mark()
     if only:
         picked = tuple(e for e in suite.experiments if e.name.startswith(only))
         if not picked and not ("leaf".startswith(only) and suite.leaf_study):
@@ -478,7 +479,7 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
         result.ao_probes["metrics"] = {k: _json_float(v) for k, v in result.ao_probes["metrics"].items()}
         result.timings_s["ao_probes"] = time.perf_counter() - t0
     result.timings_s["total"] = time.perf_counter() - t_start
-    result.references = executor.report()
+    result.references = executor.report(since=mark)
     result.environment["references_on"] = executor.description
     if not result.experiments and result.leaf is None:
         raise CanopyError(f"suite '{suite.name}' has no experiments")

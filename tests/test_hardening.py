@@ -218,6 +218,14 @@ BAD_OPTIONS = [
     (["realtime", "render", "leaf", "--width", "abc", "--out", "x.exr"], ("--width", "--help")),
     (["realtime", "render", "leaf", "--no-such-option"], "no such option"),
     (["validate", "--suite", "nope", "--out", "v"], "unknown suite"),
+    # where the references run (comparison.executor): checked before any work
+    (["validate", "--workers", "0", "--out", "v"], "--workers"),
+    (["validate", "--workers", "2", "--scheduler", "tcp://h:8786", "--out", "v"], "one of them"),
+    (["validate", "--scheduler", "localhost:8786", "--out", "v"], "tcp://HOST"),
+    (["validate", "--only", "leaf-front", "--scheduler", "tcp://127.0.0.1:1", "--out", "v"], ("tcp://127.0.0.1:1", "reach")),
+    (["tune", "--preset", "ao", "--workers", "-1", "--out", "t"], "--workers"),
+    (["sweep", "missing.toml", "--out", "s"], "no such sweep spec"),
+    (["sweep", "missing.toml", "--workers", "0", "--out", "s"], "--workers"),
 ]
 
 
