@@ -69,6 +69,13 @@ def render_report(data: dict) -> str:
         f"<div><h3>Environment</h3><table>{env_rows}</table></div>",
         f"<div><h3>Timings</h3><table>{timing_rows}</table></div></div>",
     ]
+    refs = data.get("references") or {}
+    if refs.get("tasks"):  # where each reference ran (comparison.executor)
+        parts.append(f"<h3>References: {e(refs['executor'])}</h3><table><tr><th>task</th><th>host</th><th>pid</th>"
+                     "<th>variant</th><th>seconds</th><th>from cache</th></tr>" + "".join(
+                         f"<tr><td>{e(t['label'])}</td><td>{e(str(t['host']))}</td><td class=num>{t['pid']}</td>"
+                         f"<td>{e(str(t['variant']))}</td><td class=num>{t['seconds']:.2f}</td>"
+                         f"<td>{'yes' if t['cached'] else 'no'}</td></tr>" for t in refs["tasks"]) + "</table>")
     for name, x in data["experiments"].items():
         img = x["images"]
         rows = []
