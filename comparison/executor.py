@@ -578,12 +578,12 @@ def open_executor(*, workers: int | None = None, scheduler: str | None = None, c
     if workers is not None:
         cores = os.cpu_count() or 1
         threads = threads_per_worker or max(cores // workers, 1)
-        os.environ[ENV_WORKER_THREADS] = str(threads)  # inherited by the worker processes
         for name in ("distributed", "distributed.worker", "distributed.nanny", "distributed.scheduler"):
             logging.getLogger(name).setLevel(logging.ERROR)
         with console.status(f"starting a local Dask cluster of {workers} worker processes"):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
+                                   dashboard_address=":0", silence_logs=logging.ERROR,
+                                   env={ENV_WORKER_THREADS: str(threads)})  # the workers' env, not ours
             client = Client(cluster)
         description = f"LocalCluster of {workers} processes"
     else:
