@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from scenes.colour import REC709_LUMINANCE, luminance
+
 __all__ = ["ao_probe_section", "ao_probe_task"]
 
 
@@ -79,8 +81,7 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
     task = _task(scene, textures, pts, nrm, spp, seed)
     arrays = executor.get(task)
     ref, var = arrays["E"], arrays["variance"]
-    lum = np.array([0.2126, 0.7152, 0.0722])
-    y_ref, y_pred, y_base = ref @ lum, pred @ lum, base @ lum
+    y_ref, y_pred, y_base = luminance(ref), luminance(pred), luminance(base)
     ok = y_ref > 1e-6
     rel_ao = (y_pred - y_ref)[ok] / y_ref[ok]
     rel_base = (y_base - y_ref)[ok] / y_ref[ok]
@@ -117,7 +118,7 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
         "ao_mean_relative_error": float(np.mean(rel_ao)),
         "baseline_mean_relative_error": float(np.mean(rel_base)),
         "ao_within_25_percent": float(np.mean(np.abs(rel_ao) < 0.25)),
-        "probe_relative_noise_median": float(np.median(np.sqrt((var @ lum ** 2)[ok]) / y_ref[ok])),
+        "probe_relative_noise_median": float(np.median(np.sqrt((var @ REC709_LUMINANCE ** 2)[ok]) / y_ref[ok])),
     }
     passed = metrics["ao_median_abs_relative_error"] < metrics["baseline_median_abs_relative_error"]
     where = executor.record_of(task) or {}

@@ -55,10 +55,12 @@ from pathlib import Path
 
 import numpy as np
 
-from comparison.suites import Threshold
+from comparison.suites import Threshold, threshold_failures
+from scenes.colour import luminance
 
-__all__ = ["score_key", "direction_reference_tasks", "leaf_point_scores", "POINT_SHADERS", "study_reference_tasks", "SUMMARY_LABELS", "LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section",
-           "sun_vector", "COMPARISONS"]
+__all__ = ["score_key", "SUMMARY_LABELS", "LeafStudy", "QUICK_LEAF_STUDY", "FULL_LEAF_STUDY", "STUDIES", "leaf_section",
+           "sun_vector", "COMPARISONS", "direction_reference_tasks", "direction_references", "study_reference_tasks",
+           "leaf_point_scores", "POINT_SHADERS"]
 
 #: (row name, test image, against) -- "reference" is the path tracer
 COMPARISONS = (
@@ -73,7 +75,6 @@ COMPARISONS = (
     ("ablation: thesis against the g = 0 reference", "hl2-510nm", "reference-isotropic"),
     ("ablation: per-direction multipole against the g = 0 reference", "multipole", "reference-isotropic"),
 )
-_LUM = np.array([0.2126, 0.7152, 0.0722])
 _TOLERANCE = 0.03
 #: relMSE's epsilon, relative to the reference's mean over the leaf (the images are per unit sun
 #: irradiance, ~0.01 /sr, so the harness's absolute epsilon of 1e-2 would swamp them)
@@ -182,7 +183,7 @@ STUDIES = {"quick": QUICK_LEAF_STUDY, "full": FULL_LEAF_STUDY}
 # renders
 
 
-def _leaf_scene(textures, sun_dir, resolution: int, side_seen: str):
+def leaf_scene(textures, sun_dir, resolution: int, side_seen: str):
     """The catalogue's one-leaf scene with the texture square exactly in an orthographic view."""
     from scenes.catalogue import get_scene
     from scenes.scene import Camera, LeafQuad, Sun
@@ -201,11 +202,13 @@ def _leaf_scene(textures, sun_dir, resolution: int, side_seen: str):
     return scene
 
 
-def _realtime(textures, material, sun_dir, resolution: int, side_seen: str, **options) -> np.ndarray:
+def render_realtime_leaf(textures, material, sun_dir, resolution: int, side_seen: str, **options) -> np.ndarray:
+    """The real-time thesis shader's image of the study leaf (:func:`leaf_scene`) lit from ``sun_dir``
+    and seen from ``side_seen``; ``options`` go to :class:`realtime.forward.RenderOptions`."""
     from realtime.forward import RenderOptions, render_scene
     from realtime.shadow import ShadowSettings
 
-    scene = _leaf_scene(textures, sun_dir, resolution, side_seen)
+    scene = leaf_scene(textures, sun_dir, resolution, side_seen)
     img = render_scene(scene, camera="ortho", textures=textures, options=RenderOptions(
         leaf_shader="thesis", leaf_material=material, sky=False, ao=False, draw_branches=False,
         shadows=ShadowSettings(filter="off"), supersample=4, **options))[..., :3].astype(np.float64)
@@ -230,7 +233,8 @@ def _numpy_terms(textures, material, l: np.ndarray, hl2: dict) -> dict[str, np.n
 # scoring
 
 
-def _interior(alpha: np.ndarray) -> np.ndarray:
+def leaf_interior(alpha: np.ndarray) -> np.ndarray:
+    """The texels inside the leaf's outline, one texel in from its edge (alpha > 0.5, eroded once)."""
     from scipy.ndimage import binary_erosion
 
     return binary_erosion(alpha > 0.5, iterations=1)
@@ -241,7 +245,7 @@ def _score(ref: np.ndarray, test: np.ndarray, ref_var: np.ndarray | None, dof: f
     from comparison.metrics import compare_images
 
     res = compare_images(ref, test, reference_variance=ref_var, variance_dof=dof)
-    y_r, y_t = ref @ _LUM, test @ _LUM
+    y_r, y_t = luminance(ref), luminance(test)
     yr, yt = y_r[interior], y_t[interior]
 
     log_ratio = np.log2(np.maximum(y_t, 1e-12) / np.maximum(y_r, 1e-12))
@@ -258,7 +262,7 @@ def _score(ref: np.ndarray, test: np.ndarray, ref_var: np.ndarray | None, dof: f
 
         # the channels come from the same paths (R-G correlation ~0.97): bound the luminance's
         # standard deviation as fully correlated, sum_c w_c sd_c (a slightly lower ceiling)
-        sd = (np.sqrt(np.maximum(ref_var, 0.0)) @ _LUM)[interior]
+        sd = luminance(np.sqrt(np.maximum(ref_var, 0.0)))[interior]
         out["within_3pct_noise_ceiling"] = float(np.mean(erf(_TOLERANCE * yr / np.maximum(sd, 1e-30) / math.sqrt(2))))
         out["reference_rel_sd_median"] = float(np.median(sd / np.maximum(yr, 1e-30)))
     return out, {"log2_ratio": np.where(interior, log_ratio, np.nan), "flip": res["maps"]["flip_ldr"]}
@@ -358,7 +362,8 @@ def _png(path: Path, rgb: np.ndarray) -> str:
     return str(write_png(path, np.clip(rgb, 0.0, 1.0)))
 
 
-def _plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
+def study_plots(out: Path, rows: list[dict], slab: dict) -> dict[str, str]:
+    """The study's plots (per-direction scores, the slab check) written under ``out``: name -> file."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -466,7 +471,7 @@ def direction_reference_tasks(study: LeafStudy, textures, material, mesh, k: int
     return out
 
 
-def _direction_references(study: LeafStudy, textures, material, mesh, k: int, executor=None) -> dict:
+def direction_references(study: LeafStudy, textures, material, mesh, k: int, executor=None) -> dict:
     """The references of :func:`direction_reference_tasks`, rendered by ``executor`` (None: in this
     process): ``{model: (mean, variance), "spp": {model: spp}}``."""
     from comparison.executor import InProcess
@@ -492,9 +497,9 @@ def leaf_point_scores(textures, material, sun_dir, *, resolution: int, shader: s
     l = np.asarray(sun_dir, dtype=np.float64)
     seen = "back" if l[2] > 0 else "front"
     if shader in ("hl2-510nm", "hl2-rgb"):
-        test = _realtime(textures, material, l, resolution, seen, hl2_mode=shader.split("-")[1])
+        test = render_realtime_leaf(textures, material, l, resolution, seen, hl2_mode=shader.split("-")[1])
     elif shader == "lambertian":
-        test = _realtime(textures, material, l, resolution, seen, translucency_model="lambertian")
+        test = render_realtime_leaf(textures, material, l, resolution, seen, translucency_model="lambertian")
     elif shader in ("multipole", "hl2-rgb-numpy"):
         from realtime.leaf_shading import hl2_maps
 
@@ -503,7 +508,7 @@ def leaf_point_scores(textures, material, sun_dir, *, resolution: int, shader: s
         from scenes.errors import CanopyError
 
         raise CanopyError(f"leaf shader '{shader}': choose one of {', '.join(POINT_SHADERS)}")
-    return _score(reference, test, variance, dof, _interior(textures.alpha))[0]
+    return _score(reference, test, variance, dof, leaf_interior(textures.alpha))[0]
 
 
 def study_reference_tasks(study: LeafStudy) -> list:
@@ -514,7 +519,7 @@ def study_reference_tasks(study: LeafStudy) -> list:
 
 
 def study_references(study: LeafStudy, *, progress=None, executor=None) -> dict:
-    """Every direction's :func:`_direction_references`, keyed by :func:`direction_tag` (what
+    """Every direction's :func:`direction_references`, keyed by :func:`direction_tag` (what
     ``leaf_section(references=...)`` takes; :func:`save_references` writes it). ``executor``: where
     they render (:mod:`comparison.executor`; None: in this process)."""
     textures, material, mesh = study_leaf(study)
@@ -525,7 +530,7 @@ def study_references(study: LeafStudy, *, progress=None, executor=None) -> dict:
     for k, (elev, azim, side) in enumerate(study.directions):
         if progress is not None:
             progress(f"leaf {direction_tag(elev, azim, side)}: reference", k, len(study.directions))
-        out[direction_tag(elev, azim, side)] = _direction_references(study, textures, material, mesh, k, executor)
+        out[direction_tag(elev, azim, side)] = direction_references(study, textures, material, mesh, k, executor)
     return out
 
 
@@ -581,7 +586,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         executor.prefetch(t for k in range(len(study.directions))
                           for t in direction_reference_tasks(study, textures, material, mesh, k).values())
     hl2 = hl2_maps(textures, material, "rgb")
-    interior = _interior(textures.alpha)
+    interior = leaf_interior(textures.alpha)
     rows = []
     timings = {"reference": 0.0, "realtime": 0.0, "numpy": 0.0}
     n_dir = len(study.directions)
@@ -592,7 +597,7 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         if progress is not None:
             progress(f"leaf {tag}: reference", k, n_dir)
         t = time.perf_counter()
-        refs = references[tag] if references is not None else _direction_references(
+        refs = references[tag] if references is not None else direction_references(
             study, textures, material, mesh, k, executor)
         (ref, var), (ref_mp, var_mp) = refs["transport"], refs["multipole"]
         if ref.shape[:2] != textures.alpha.shape or ref_mp.shape != ref.shape:
@@ -605,9 +610,9 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
         timings["reference"] += time.perf_counter() - t
         t = time.perf_counter()
         images = {
-            "hl2-510nm": _realtime(textures, material, l, study.resolution, seen, hl2_mode="510nm"),
-            "hl2-rgb": _realtime(textures, material, l, study.resolution, seen, hl2_mode="rgb"),
-            "lambertian": _realtime(textures, material, l, study.resolution, seen, translucency_model="lambertian"),
+            "hl2-510nm": render_realtime_leaf(textures, material, l, study.resolution, seen, hl2_mode="510nm"),
+            "hl2-rgb": render_realtime_leaf(textures, material, l, study.resolution, seen, hl2_mode="rgb"),
+            "lambertian": render_realtime_leaf(textures, material, l, study.resolution, seen, translucency_model="lambertian"),
         }
         timings["realtime"] += time.perf_counter() - t
         t = time.perf_counter()
@@ -652,18 +657,14 @@ def leaf_section(out_dir: str | Path, *, study: LeafStudy = QUICK_LEAF_STUDY, pr
     t = time.perf_counter()
     btdf = _btdf_table(study, material)
     timings["btdf"] = time.perf_counter() - t
-    plots = _plots(d, rows, slab)
+    plots = study_plots(d, rows, slab)
     plots.update(_btdf_plot(d, btdf))
     summary = _summary(rows)
     default = next(r for r in slab["rows"] if r["kind"] == "default" and r["species"] == study.species)
     for key in ("T", "R"):
         v = default[f"{key}_ratio"]
         summary[f"slab {key}_path/{key}_multipole"] = float("nan") if v is None else float(v)
-    failures = []
-    for th in study.thresholds:
-        v = summary.get(th.metric, float("nan"))
-        if not th.check(v):
-            failures.append(f"{th.metric} = {v:.4g} (needs {th.describe()})")
+    failures = threshold_failures(study.thresholds, summary)
     timings["total"] = time.perf_counter() - t0
     return {
         "study": {"species": study.species, "seed": study.seed, "resolution": study.resolution, "spp": study.spp,

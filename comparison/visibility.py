@@ -18,10 +18,12 @@ from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["visibility_table", "visibility_reference_task"]
+from scenes.colour import luminance
+
+__all__ = ["visibility_table", "visibility_reference_task", "flat_bark"]
 
 
-def _flat_bark(bark):
+def flat_bark(bark):
     """``bark`` with its mean albedo everywhere, flat normals and a flat height field."""
     h, w = bark.resolution
     normal = np.zeros((h, w, 3), np.float32)
@@ -37,7 +39,7 @@ def _setup(scene_name: str, camera: str, size: int):
     scene = get_scene(scene_name)
     scene.cameras[camera] = replace(scene.camera(camera), width=size, height=size)
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
-    return scene, textures, _flat_bark(scene.bark_texture_set())
+    return scene, textures, flat_bark(scene.bark_texture_set())
 
 
 def _task(scene, textures, bark, camera: str, spp: int):
@@ -71,16 +73,15 @@ def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *,
     executor = executor if executor is not None else InProcess()
     task = _task(scene, textures, bark, camera, spp)
     ref = SimpleNamespace(mean=executor.get(task)["mean"])
-    lum = lambda img: img[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
-    l0 = lum(unshadowed)
+    l0 = luminance(unshadowed)
     valid = (unshadowed[..., 3] == 1.0) & (ref.mean[..., 3] > 0.999) & (l0 > 1e-6)
-    v_ref = lum(ref.mean) / np.where(valid, l0, 1.0)
+    v_ref = luminance(ref.mean) / np.where(valid, l0, 1.0)
     rows = []
     for filt in filters:
         for n in sizes:
             img = render_scene(scene, camera=camera, textures=textures, bark_textures=bark,
                                options=RenderOptions(shadows=ShadowSettings(size=n, filter=filt), **base))
-            v_rt = lum(img) / np.where(valid, l0, 1.0)
+            v_rt = luminance(img) / np.where(valid, l0, 1.0)
             wrong = valid & ((v_rt > 0.5) != (v_ref > 0.5))
             rows.append({"filter": filt, "size": n, "wrong_fraction": float(wrong.sum() / max(valid.sum(), 1)),
                          "mean_abs_visibility_error": float(np.abs(v_rt - v_ref)[valid].mean())})

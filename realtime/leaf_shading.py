@@ -27,8 +27,10 @@ from dataclasses import asdict
 import numpy as np
 
 from realtime.translucency.hl2 import hl2_weights
+from scenes.errors import CanopyError
+from scenes.multipole import fresnel_dielectric
 
-__all__ = ["beckmann_d", "fresnel_dielectric", "cook_torrance_g", "cook_torrance_radiance", "sky_irradiance",
+__all__ = ["beckmann_d", "cook_torrance_g", "cook_torrance_radiance", "sky_irradiance",
            "ambient_irradiance", "shade_leaf", "hl2_maps", "TRANSLUCENCY_MODELS"]
 
 TRANSLUCENCY_MODELS = {"hl2": 0, "lambertian": 1}
@@ -46,16 +48,6 @@ def beckmann_d(nh, m):
     c2 = nh * nh
     m2 = m * m
     return np.exp((c2 - 1.0) / (m2 * c2)) / (np.pi * m2 * c2 * c2)
-
-
-def fresnel_dielectric(c, eta):
-    """Unpolarised Fresnel reflectance ``(rs^2 + rp^2)/2`` at incidence cosine ``c``, relative index eta."""
-    c = np.asarray(c, np.float64)
-    s2 = (1.0 - c * c) / (eta * eta)
-    ct = np.sqrt(np.maximum(1.0 - s2, 0.0))
-    rs = (c - eta * ct) / (c + eta * ct)
-    rp = (eta * c - ct) / (eta * c + ct)
-    return np.where(s2 >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
 
 
 def cook_torrance_g(nh, nv, nl, vh):
@@ -127,7 +119,7 @@ def shade_leaf(*, normal, tangent, world, camera_pos, sun_dir, sun_irradiance, v
     spec = E * cook_torrance_radiance(n, V, l, roughness, ior)[:, None]
     reflect = reflect + np.where(fr, spec, 0.0)
     if translucency_model not in TRANSLUCENCY_MODELS:
-        raise ValueError(f"translucency_model '{translucency_model}': use {', '.join(TRANSLUCENCY_MODELS)}")
+        raise CanopyError(f"translucency_model '{translucency_model}': use {', '.join(TRANSLUCENCY_MODELS)}")
     if translucency_model == "lambertian":
         trans = Tr / np.pi * E * (-c)[:, None]
     else:
@@ -158,7 +150,7 @@ def hl2_maps(textures, material, mode: str = "510nm", *, directions: int = 128) 
     from scenes.cache import cache_key, cached_arrays
 
     if mode not in ("510nm", "rgb"):
-        raise ValueError(f"hl2 mode '{mode}': use '510nm' or 'rgb'")
+        raise CanopyError(f"hl2 mode '{mode}': use '510nm' or 'rgb'")
 
     def layers(c):
         if mode == "510nm":

@@ -97,14 +97,9 @@ _KEEP = 0.999  # default cutoff keeps this fraction of T for the thickest texel
 
 def texel_size_mm(textures: LeafTextureSet, size_mm=None) -> tuple[float, float]:
     """``(du, dv)`` in mm: ``size_mm`` (width, length of the texture square), else the set's own
-    ``size_mm``, else the default leaf quad of :class:`scenes.scene.LeafQuad` (0.08 x 0.12 m)."""
+    ``size_mm``, else the default leaf quad's (:meth:`scenes.textures.LeafTextureSet.nominal_size_mm`)."""
     if size_mm is None:
-        size_mm = getattr(textures, "size_mm", None)
-    if size_mm is None:
-        from scenes.scene import LeafQuad
-
-        q = LeafQuad()
-        size_mm = (q.width * 1000.0, q.length * 1000.0)
+        size_mm = textures.nominal_size_mm()
     w_mm, l_mm = float(size_mm[0]), float(size_mm[1])
     if not (w_mm > 0 and l_mm > 0):
         raise CanopyError(f"bake_hl2: size_mm = {size_mm} must be positive (width, length) in millimetres")
@@ -138,15 +133,6 @@ def _kernel(sigma_a, sigma_s, d, ior, g, du, dv, cutoff):
     target = float(_mp.T_cumulative(cutoff, sigma_a, sigma_s, d, ior, g))
     total = k.sum()
     return k * (target / total) if total > 0 else k
-
-
-def _fresnel_t32(c: np.ndarray, eta: float) -> np.ndarray:
-    """1 - unpolarised Fresnel reflectance, float32, for cosines c in [0, 1] (from air, eta > 1)."""
-    eta = np.float32(eta)
-    cos_t = np.sqrt(np.float32(1.0) - (np.float32(1.0) - c * c) / (eta * eta))
-    rs = (c - eta * cos_t) / (c + eta * cos_t)
-    rp = (eta * c - cos_t) / (eta * c + cos_t)
-    return np.float32(1.0) - np.float32(0.5) * (rs * rs + rp * rp)
 
 
 def flat_leaf_coefficient(material, thickness_mm, *, mode: str = "510nm", cutoff_mm: float | None = None):
@@ -284,7 +270,7 @@ def _transport(textures: LeafTextureSet, material, dirs: np.ndarray, P: np.ndarr
         for k, l in enumerate(dirs):
             c = nx * np.float32(l[0]) + ny * np.float32(l[1]) + nz * np.float32(l[2])
             np.clip(c, 0.0, 1.0, out=c)
-            phi = _fresnel_t32(c, m.ior) * c * inv_nz
+            phi = _mp.fresnel_transmission(c, m.ior) * c * inv_nz
             rxy = math.hypot(l[0], l[1])
             if rxy > 1e-9:
                 pos = (math.atan2(l[1], l[0]) % (2.0 * math.pi)) / (2.0 * math.pi) * n_az
