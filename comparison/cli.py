@@ -187,19 +187,23 @@ def check(goldens: Path = typer.Option(..., help="folder of goldens (NAME.exr + 
 @app.command()
 def bench(tree: str = typer.Option("tree-dense", help="the tree every configuration draws"),
           experiment: list[str] = typer.Option(None, "--experiment", "-e",
-                                               help="targets, shading, animation, trees, shadow, resolution, camera (repeatable; default all)"),
-          frames: int = typer.Option(60, help="timed frames per configuration"),
+                                               help="targets, shading, animation, trees, shadow, resolution, camera "
+                                                    "(repeatable; default all); 'floor' adds the floor to each"),
+          frames: int = typer.Option(60, help="timed frames per configuration (and per way of timing)"),
           warmup: int = typer.Option(10, help="untimed frames first"),
+          flush_every: int = typer.Option(8, help="frames in flight per glFinish in the throughput timing"),
+          timers: bool = typer.Option(False, "--timers", help="also GPU timer queries per pass (a separate run)"),
           max_trees: int = typer.Option(100, help="largest grove of the trees experiment"),
           size: str = typer.Option(None, help="render every configuration at WxH instead (quick runs)"),
           out: Path = typer.Option(Path("out/bench.json"), help="JSON report"),
           params: Path = typer.Option(None, "--params", help="shading parameters TOML (realtime.params)")) -> None:
-    """GPU timer queries per pass, medians over many frames: the experiments of thesis section 6.4."""
+    """Throughput, latency and CPU time per configuration (GPU timer queries per pass with --timers;
+    the floor with -e floor): the experiments of thesis section 6.4."""
     from rich.console import Console
     from rich.progress import Progress
     from rich.table import Table
 
-    from realtime.bench import EXPERIMENTS, bench_configs, run_bench, write_bench
+    from realtime.bench import EXPERIMENTS, FLOOR, bench_configs, run_bench, write_bench
     from realtime.forward import MAX_FRAMEBUFFER
     from scenes.limits import MAX_FRAMES, check_image_size, check_int, check_output_file
     from scenes.trees import tree_params
@@ -207,17 +211,21 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
     out = check_output_file(out, name="--out", suffixes=(".json",))
     frames = check_int(frames, name="--frames", minimum=1, maximum=MAX_FRAMES, why="timed frames per configuration")
     warmup = check_int(warmup, name="--warmup", minimum=0, maximum=MAX_FRAMES)
+    flush_every = check_int(flush_every, name="--flush-every", minimum=1, maximum=MAX_FRAMES)
     max_trees = check_int(max_trees, name="--max-trees", minimum=1, maximum=10_000)
-    unknown = sorted(set(experiment or ()) - set(EXPERIMENTS))
+    chosen = list(experiment or ())
+    unknown = sorted(set(chosen) - set(EXPERIMENTS) - {FLOOR})
     if unknown:
-        raise CanopyError(f"bench: unknown experiment(s) {', '.join(unknown)}; choose from {', '.join(EXPERIMENTS)}")
+        raise CanopyError(f"bench: unknown experiment(s) {', '.join(unknown)}; choose from "
+                          f"{', '.join(EXPERIMENTS)} (and '{FLOOR}')")
     tree_params(tree)  # a known tree (or a tree .toml) before any configuration runs
     shading_params = None
     if params is not None:
         from realtime.params import load_params
 
         shading_params = load_params(params)
-    experiments = tuple(experiment) if experiment else EXPERIMENTS
+    floor = FLOOR in chosen
+    experiments = tuple(e for e in chosen if e != FLOOR) or EXPERIMENTS
     configs = [c for c in bench_configs(experiments=experiments, tree_counts=tuple(n for n in (1, 4, 16, 100) if n <= max_trees))
                if c.trees <= max_trees]
     if size:
@@ -232,18 +240,20 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
     with Progress(transient=True, console=Console(stderr=True)) as bar:
         task = bar.add_task("bench", total=len(configs))
         report = run_bench(tree=tree, configs=configs, frames=frames, warmup=warmup, params=shading_params,
+                           timers=timers, floor=floor, flush_every=flush_every,
                            progress=lambda k, n, cfg: bar.update(task, completed=k, description=cfg.name))
-    table = Table("experiment", "configuration", "CPU ms", "FPS", "GPU ms", *("shadow", "depth", "color", "post"),
-                  title=f"canopy bench — {report['gl_renderer']}")
+    table = Table("experiment", "configuration", "throughput ms", "FPS", "latency ms", "CPU ms", "floor ms",
+                  "x floor", "GPU ms", title=f"canopy bench — {report['gl_renderer']}")
     for r in report["results"]:
-        g = r["gpu_ms_median"]
-        post = sum(v for k, v in g.items() if k not in ("shadow", "depth", "color"))
         if r["skipped"]:
-            table.add_row(r["experiment"], r["name"], "-", "-", "-", "-", "-", "-", f"skipped: {r['skipped']}")
+            table.add_row(r["experiment"], r["name"], *("-",) * 6, f"skipped: {r['skipped']}")
             continue
-        table.add_row(r["experiment"], r["name"], f"{r['cpu_ms_median']:.2f}", f"{r['fps']:.1f}",
-                      f"{r['gpu_total_ms']:.2f}", f"{g.get('shadow', 0):.2f}", f"{g.get('depth', 0):.2f}",
-                      f"{g.get('color', 0):.2f}", f"{post:.2f}")
+        fl = r.get("floor")
+        table.add_row(r["experiment"], r["name"], f"{r['throughput_ms']:.2f}", f"{r['fps']:.1f}",
+                      f"{r['latency_ms']:.2f}", f"{r['cpu_ms']:.2f}",
+                      f"{fl['throughput_ms']:.2f}" if fl else "-",
+                      f"{r['ratio_to_floor']:.2f}" if fl else "-",
+                      f"{r['gpu_total_ms']:.2f}" if r["gpu_total_ms"] is not None else "-")
     Console().print(table)
     typer.echo(f"wrote {write_bench(report, out)} ({report['gl_renderer']})")
 

@@ -1,8 +1,21 @@
-"""``canopy bench``: GPU timings of the pipeline, reproducing the experiments of thesis section 6.4.
+"""``canopy bench``: frame timings of the pipeline, reproducing the experiments of thesis section 6.4.
 
-Every configuration renders ``warmup`` frames, then ``frames`` frames, each with GPU timer queries per
-pass (:class:`realtime.pipeline.Pipeline`) and a CPU wall time around the whole frame (finished with
-``glFinish``); the report keeps medians. Experiments (thesis Table 6.1, Figs. 6.10-6.13):
+Every configuration renders ``warmup`` frames, then is timed four ways (medians; milliseconds):
+
+* ``throughput_ms``: frames in flight, one ``glFinish`` every ``flush_every`` frames; the wall time of
+  a batch over its frames: the frame time a user sees with vsync off;
+* ``latency_ms``: a ``glFinish`` after every frame (what the earlier bench called the frame time);
+* ``cpu_ms``: the CPU time of the calling thread inside :meth:`realtime.pipeline.Pipeline.render` alone
+  (``time.thread_time``; the throughput batches' frames), i.e. Python and the driver's submission;
+  ``render_wall_ms`` is the same calls' wall time (it includes waits when the driver's queue is full);
+* ``gpu_ms``: GPU timer queries per pass, only with ``timers=True`` (``--timers``): a separate pipeline
+  with the queries on, finished every frame, so that the queries cannot slow the other three down.
+
+With ``floor=True`` (``canopy bench -e floor``) every configuration is also drawn by
+:class:`realtime.floor.FloorFrame` (the same triangles and full-screen passes, trivial shaders) and
+each result gets its floor's timings and ``ratio_to_floor`` (throughput over the floor's throughput).
+
+Experiments (thesis Table 6.1, Figs. 6.10-6.13):
 
 * ``shading``: full shading against unshaded (textures times the sky term);
 * ``targets``: the thesis's reference configuration (1 tree, full shading, animated, 1024x768) and
@@ -13,6 +26,8 @@ pass (:class:`realtime.pipeline.Pipeline`) and a CPU wall time around the whole 
 * ``shadow``: shadow maps of 1024, 2048 and 4096 texels;
 * ``resolution``: 1024x768 and 1920x1080;
 * ``camera``: the camera moving from far to inside the crown (Fig. 6.10).
+
+``floor`` is not an experiment of its own: it adds the floor to the others.
 
 The JSON carries the GL vendor, renderer and version strings: a number means nothing without the card.
 """
@@ -29,16 +44,19 @@ from pathlib import Path
 import numpy as np
 
 from realtime.forward import RenderOptions
-from realtime.pipeline import PASSES, Pipeline, PipelineSettings
+from realtime.pipeline import Pipeline, PipelineSettings
 from realtime.shadow import ShadowSettings
 from scenes.errors import CanopyError
 from scenes.scene import Camera, Scene
 
-__all__ = ["BenchConfig", "BenchResult", "EXPERIMENTS", "bench_configs", "run_bench", "THESIS_TABLE_6_1"]
+__all__ = ["BenchConfig", "BenchResult", "Timing", "EXPERIMENTS", "FLOOR", "bench_configs", "run_bench", "time_frames",
+           "write_bench", "THESIS_TABLE_6_1"]
 
 #: thesis Table 6.1 (GeForce 8800 GTX, 1024x768, one tree): frame times in ms
 THESIS_TABLE_6_1 = {"static, full shading": "6.67-14.3 ms (70-150 FPS)", "4 trees": "16.67 ms (60 FPS)"}
 EXPERIMENTS = ("targets", "shading", "animation", "trees", "shadow", "resolution", "camera")
+#: what ``-e`` takes besides the experiments
+FLOOR = "floor"
 
 
 @dataclass(frozen=True)
@@ -58,20 +76,97 @@ class BenchConfig:
 
 
 @dataclass
+class Timing:
+    """Medians of one configuration (module docstring), milliseconds."""
+
+    throughput_ms: float = float("nan")
+    latency_ms: float = float("nan")
+    cpu_ms: float = float("nan")
+    render_wall_ms: float = float("nan")
+
+
+@dataclass
 class BenchResult:
     config: BenchConfig
     frames: int
-    cpu_ms_median: float
-    gpu_ms_median: dict[str, float] = field(default_factory=dict)
+    timing: Timing = field(default_factory=Timing)
+    gpu_ms: dict[str, float] = field(default_factory=dict)
+    floor: Timing | None = None
+    floor_gpu_ms: float | None = None
+    triangles: int = 0
     skipped: str | None = None
 
     @property
     def gpu_total_ms(self) -> float:
-        return float(sum(self.gpu_ms_median.values()))
+        return float(sum(self.gpu_ms.values()))
 
     @property
     def fps(self) -> float:
-        return 1000.0 / self.cpu_ms_median if self.cpu_ms_median > 0 else float("inf")
+        t = self.timing.throughput_ms
+        return 1000.0 / t if t > 0 else float("inf")
+
+    @property
+    def ratio_to_floor(self) -> float | None:
+        if self.floor is None or not self.floor.throughput_ms > 0:
+            return None
+        return self.timing.throughput_ms / self.floor.throughput_ms
+
+    def to_dict(self) -> dict:
+        t = self.timing
+        out = {**asdict(self.config), "frames": self.frames, "triangles": self.triangles,
+               "throughput_ms": t.throughput_ms, "latency_ms": t.latency_ms, "cpu_ms": t.cpu_ms,
+               "render_wall_ms": t.render_wall_ms, "gpu_ms": self.gpu_ms,
+               "gpu_total_ms": self.gpu_total_ms if self.gpu_ms else None, "fps": self.fps, "skipped": self.skipped}
+        if self.floor is not None:
+            out["floor"] = {**asdict(self.floor), "gpu_ms": self.floor_gpu_ms}
+            out["ratio_to_floor"] = self.ratio_to_floor
+        return out
+
+
+class _DeferredFinish:
+    """The GL context with ``finish()`` left out, so that frames stay in flight (throughput); every
+    other attribute is the real context's."""
+
+    def __init__(self, ctx) -> None:
+        object.__setattr__(self, "_ctx", ctx)
+
+    def __getattr__(self, name):
+        return getattr(self._ctx, name)
+
+    def __setattr__(self, name, value) -> None:
+        setattr(self._ctx, name, value)
+
+    def finish(self) -> None:
+        pass
+
+
+def time_frames(render, finish, *, frames: int, warmup: int, flush_every: int = 8) -> Timing:
+    """Throughput, latency and CPU medians (module docstring) of ``render()`` (one frame, no finish)
+    and ``finish()`` (``glFinish``): ``warmup`` frames, then ``frames`` frames in batches of
+    ``flush_every`` (at least one batch), then ``frames`` frames finished one by one."""
+    for _ in range(warmup):
+        render()
+    finish()
+    flush_every = max(1, min(int(flush_every), int(frames)))
+    batches = max(1, int(frames) // flush_every)
+    per_frame, cpu, wall = [], [], []
+    for _ in range(batches):
+        t0 = time.perf_counter()
+        for _ in range(flush_every):
+            c0, w0 = time.thread_time(), time.perf_counter()
+            render()
+            cpu.append(time.thread_time() - c0)
+            wall.append(time.perf_counter() - w0)
+        finish()
+        per_frame.append((time.perf_counter() - t0) / flush_every)
+    latency = []
+    for _ in range(int(frames)):
+        t0 = time.perf_counter()
+        render()
+        finish()
+        latency.append(time.perf_counter() - t0)
+    return Timing(throughput_ms=1e3 * statistics.median(per_frame), latency_ms=1e3 * statistics.median(latency),
+                  cpu_ms=1e3 * statistics.median(cpu), render_wall_ms=1e3 * statistics.median(wall))
 
 
 def bench_configs(*, experiments=EXPERIMENTS, tree_counts=(1, 4, 16, 100), resolutions=((1024, 768), (1920, 1080)),
@@ -101,14 +196,18 @@ def bench_configs(*, experiments=EXPERIMENTS, tree_counts=(1, 4, 16, 100), resol
 
 
 def _scene(tree: str, n_trees: int) -> Scene:
+    """One tree, or a grove of ``n_trees`` (the smallest square grid holding them, first ``n_trees`` kept)."""
+    from dataclasses import replace
+
     from scenes.catalogue import _tree_scene, grove
 
     if n_trees == 1:
         return _tree_scene(tree)
-    side = int(round(np.sqrt(n_trees)))
+    side = int(np.ceil(np.sqrt(n_trees) - 1e-9))
+    scene = grove(side, tree=tree)
     if side * side != n_trees:
-        raise CanopyError(f"{n_trees} trees: the grove is a square grid; use 1, 4, 16, 100, ...")
-    return grove(side, tree=tree)
+        scene = replace(scene, name=f"grove-{n_trees}", trees=scene.trees[:n_trees]).validate()
+    return scene
 
 
 def _camera(scene: Scene, cfg: BenchConfig) -> Camera:
@@ -121,53 +220,105 @@ def _camera(scene: Scene, cfg: BenchConfig) -> Camera:
                   fov_y_deg=(1 - t) * a.fov_y_deg + t * b.fov_y_deg, width=a.width, height=a.height)
 
 
+def _options(cfg: BenchConfig, params) -> RenderOptions:
+    animation = None
+    if cfg.animated:
+        from realtime.animation import AnimationParams
+
+        animation = AnimationParams(wind=(0.05, 0.0, 0.02), wind_strength=1.0, simplified=cfg.simplified)
+    return RenderOptions(supersample=1, shading=cfg.shading, params=params, shadows=ShadowSettings(size=cfg.shadow_size),
+                         animation=animation, animation_mode=cfg.animation_mode)
+
+
+def _triangles(pipe) -> int:
+    """Triangles one frame's geometry pass draws (every mesh times its instances)."""
+    return int(sum(ibo.size // 12 * n for _vbo, ibo, _inst, n, _leaf, _a in pipe.renderer.meshes))
+
+
+def _median_timings(pipe, cam, *, frames: int, warmup: int) -> dict[str, float]:
+    """GPU timer-query medians per pass of a pipeline built with ``timers=True`` (finished every frame)."""
+    gpu: dict[str, list[float]] = {}
+    for i in range(warmup + frames):
+        frame = pipe.render(cam, dt=1.0 / 60.0)
+        if i >= warmup:
+            for p, ms in frame.timings_ms.items():
+                gpu.setdefault(p, []).append(ms)
+    return {p: statistics.median(v) for p, v in gpu.items() if v}
+
+
+def _floor(pipe, cam, cfg: BenchConfig, ctx, *, frames: int, warmup: int, flush_every: int, timers: bool
+           ) -> tuple[Timing, float | None]:
+    from realtime.camera import view_projection
+    from realtime.floor import FloorFrame
+    from realtime.shadow import fit_sun_projection
+
+    floor = FloorFrame(pipe, shadow_size=cfg.shadow_size)
+    try:
+        near, far = pipe.renderer.near_far(cam)
+        vp = view_projection(cam, near=near, far=far).T.astype(np.float32).tobytes()
+        light, _, _ = fit_sun_projection(pipe.renderer.world_points, pipe.scene.sun.unit_direction())
+        lp = light.T.astype(np.float32).tobytes()
+        timing = time_frames(lambda: floor.render(vp, lp), ctx.finish, frames=frames, warmup=warmup,
+                             flush_every=flush_every)
+        gpu = None
+        if timers:
+            query, samples = ctx.query(time=True), []
+            for _ in range(max(3, frames)):
+                with query:
+                    floor.render(vp, lp)
+                ctx.finish()
+                samples.append(query.elapsed / 1e6)
+            gpu = statistics.median(samples)
+        return timing, gpu
+    finally:
+        floor.release()
+
+
 def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = None, frames: int = 60,
-              warmup: int = 10, progress=None, params=None) -> dict:
+              warmup: int = 10, progress=None, params=None, timers: bool = False, floor: bool = False,
+              flush_every: int = 8, scene_for=None) -> dict:
     """Run the configurations; returns the report dictionary (see the module docstring). ``params``: a
-    :class:`realtime.params.ShadingParams` for every configuration (None: the defaults)."""
-    from realtime.context import gl_info
+    :class:`realtime.params.ShadingParams` for every configuration (None: the defaults); ``timers``:
+    also GPU timer queries per pass; ``floor``: also the floor of every configuration;
+    ``flush_every``: frames per ``glFinish`` in the throughput batches; ``scene_for(cfg)``: the scene
+    of a configuration (None: ``tree`` alone or in a grove of ``cfg.trees``)."""
+    from realtime.context import get_context, gl_info
 
     configs = configs if configs is not None else bench_configs()
     info = gl_info()
+    ctx = get_context()
     results: list[BenchResult] = []
     scenes: dict[int, Scene] = {}
-    from dataclasses import fields as _fields
-
-    # animated frames need the forward pass to run the vertex animation (RenderOptions.animation)
-    animation_available = any(f.name == "animation" for f in _fields(RenderOptions))
     for k, cfg in enumerate(configs):
         if progress is not None:
             progress(k, len(configs), cfg)
-        if cfg.animated and not animation_available:
-            results.append(BenchResult(cfg, 0, float("nan"), skipped="the forward pass has no vertex animation yet"))
-            continue
-        if cfg.trees not in scenes:
-            scenes[cfg.trees] = _scene(tree, cfg.trees)
-        scene = scenes[cfg.trees]
-        animation = None
-        if cfg.animated:
-            from realtime.animation import AnimationParams
-
-            animation = AnimationParams(wind=(0.05, 0.0, 0.02), wind_strength=1.0, simplified=cfg.simplified)
-        options = RenderOptions(supersample=1, shading=cfg.shading, params=params,
-                                shadows=ShadowSettings(size=cfg.shadow_size),
-                                animation=animation, animation_mode=cfg.animation_mode)
-        pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(), render_options=options)
+        if scene_for is not None:
+            scene = scene_for(cfg)
+        else:
+            if cfg.trees not in scenes:
+                scenes[cfg.trees] = _scene(tree, cfg.trees)
+            scene = scenes[cfg.trees]
+        options = _options(cfg, params)
+        pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(), render_options=options,
+                        timers=False, ctx=_DeferredFinish(ctx))
         cam = _camera(scene, cfg)
-        cpu, gpu = [], {p: [] for p in PASSES}
         try:
-            for i in range(warmup + frames):
-                t0 = time.perf_counter()
-                frame = pipe.render(cam, dt=1.0 / 60.0)
-                elapsed = (time.perf_counter() - t0) * 1e3
-                if i >= warmup:
-                    cpu.append(elapsed)
-                    for p, ms in frame.timings_ms.items():
-                        gpu.setdefault(p, []).append(ms)
+            timing = time_frames(lambda: pipe.render(cam, dt=1.0 / 60.0), ctx.finish, frames=frames, warmup=warmup,
+                                 flush_every=flush_every)
+            result = BenchResult(cfg, frames, timing, triangles=_triangles(pipe))
+            if floor:
+                result.floor, result.floor_gpu_ms = _floor(pipe, cam, cfg, ctx, frames=frames, warmup=warmup,
+                                                           flush_every=flush_every, timers=timers)
         finally:
             pipe.release()
-        results.append(BenchResult(cfg, frames, statistics.median(cpu),
-                                   {p: statistics.median(v) for p, v in gpu.items() if v}))
+        if timers:
+            pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(),
+                            render_options=options, timers=True, ctx=ctx)
+            try:
+                result.gpu_ms = _median_timings(pipe, cam, frames=frames, warmup=warmup)
+            finally:
+                pipe.release()
+        results.append(result)
     return {
         "gl_vendor": info.vendor,
         "gl_renderer": info.renderer,
@@ -178,10 +329,11 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
         "shading_params": None if params is None else params.to_dict(),
         "frames": frames,
         "warmup": warmup,
+        "flush_every": flush_every,
+        "timers": bool(timers),
+        "floor": bool(floor),
         "thesis_table_6_1": THESIS_TABLE_6_1,
-        "results": [{**asdict(r.config), "frames": r.frames, "cpu_ms_median": r.cpu_ms_median,
-                     "gpu_ms_median": r.gpu_ms_median, "gpu_total_ms": r.gpu_total_ms,
-                     "fps": r.fps, "skipped": r.skipped} for r in results],
+        "results": [r.to_dict() for r in results],
     }
 
 
