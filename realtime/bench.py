@@ -71,8 +71,9 @@ class BenchConfig:
     animated: bool = False
     animation_mode: str = "feedback"
     simplified: bool = False
-    camera: str = "far"
+    camera: str = "far"  # "far" (the scene's far camera, or the path of Fig. 6.10), "ground" (a forest walk)
     camera_t: float = 0.0  # 0 = far .. 1 = inside, along the path of Fig. 6.10
+    lod: bool = False    # levels of detail (realtime.lod) in the renderer
 
 
 @dataclass
@@ -95,6 +96,7 @@ class BenchResult:
     floor_gpu_ms: float | None = None
     triangles: int = 0
     skipped: str | None = None
+    note: str | None = None
 
     @property
     def gpu_total_ms(self) -> float:
@@ -116,7 +118,8 @@ class BenchResult:
         out = {**asdict(self.config), "frames": self.frames, "triangles": self.triangles,
                "throughput_ms": t.throughput_ms, "latency_ms": t.latency_ms, "cpu_ms": t.cpu_ms,
                "render_wall_ms": t.render_wall_ms, "gpu_ms": self.gpu_ms,
-               "gpu_total_ms": self.gpu_total_ms if self.gpu_ms else None, "fps": self.fps, "skipped": self.skipped}
+               "gpu_total_ms": self.gpu_total_ms if self.gpu_ms else None, "fps": self.fps, "skipped": self.skipped,
+               "note": self.note}
         if self.floor is not None:
             out["floor"] = {**asdict(self.floor), "gpu_ms": self.floor_gpu_ms}
             out["ratio_to_floor"] = self.ratio_to_floor
@@ -210,7 +213,22 @@ def _scene(tree: str, n_trees: int) -> Scene:
     return scene
 
 
+def ground_camera(scene: Scene) -> Camera:
+    """A walker's view across a forest: from just outside the trees' bounds (south edge), eye at a
+    quarter of the tree height, looking at the far side's mid-height."""
+    from scenes.assets import scene_assets
+
+    corners = np.concatenate([a.instance_corners() for a in scene_assets(scene)]).reshape(-1, 3)
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    h = float(hi[1] - lo[1])
+    eye = (float(0.5 * (lo[0] + hi[0])), float(lo[1] + 0.25 * h), float(hi[2] + 0.05 * (hi[2] - lo[2])))
+    target = (eye[0], float(lo[1] + 0.35 * h), float(lo[2]))
+    return Camera(position=eye, target=target, up=(0.0, 1.0, 0.0), fov_y_deg=50.0)
+
+
 def _camera(scene: Scene, cfg: BenchConfig) -> Camera:
+    if cfg.camera == "ground":
+        return ground_camera(scene)
     if cfg.camera_t <= 0.0:
         return scene.camera("far")
     a, b = scene.camera("far"), scene.camera("inside")
@@ -220,14 +238,26 @@ def _camera(scene: Scene, cfg: BenchConfig) -> Camera:
                   fov_y_deg=(1 - t) * a.fov_y_deg + t * b.fov_y_deg, width=a.width, height=a.height)
 
 
+def lod_available() -> bool:
+    """Whether the forward renderer draws levels of detail (``RenderOptions.lod``)."""
+    from dataclasses import fields
+
+    return any(f.name == "lod" for f in fields(RenderOptions))
+
+
 def _options(cfg: BenchConfig, params) -> RenderOptions:
     animation = None
     if cfg.animated:
         from realtime.animation import AnimationParams
 
         animation = AnimationParams(wind=(0.05, 0.0, 0.02), wind_strength=1.0, simplified=cfg.simplified)
+    extra = {}
+    if cfg.lod and lod_available():
+        from realtime.lod import LodSettings
+
+        extra["lod"] = LodSettings()
     return RenderOptions(supersample=1, shading=cfg.shading, params=params, shadows=ShadowSettings(size=cfg.shadow_size),
-                         animation=animation, animation_mode=cfg.animation_mode)
+                         animation=animation, animation_mode=cfg.animation_mode, **extra)
 
 
 def _triangles(pipe) -> int:
@@ -306,6 +336,8 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
             timing = time_frames(lambda: pipe.render(cam, dt=1.0 / 60.0), ctx.finish, frames=frames, warmup=warmup,
                                  flush_every=flush_every)
             result = BenchResult(cfg, frames, timing, triangles=_triangles(pipe))
+            if cfg.lod and not lod_available():
+                result.note = "LOD is not in the renderer yet: drawn at full detail"
             if floor:
                 result.floor, result.floor_gpu_ms = _floor(pipe, cam, cfg, ctx, frames=frames, warmup=warmup,
                                                            flush_every=flush_every, timers=timers)

@@ -1,0 +1,28 @@
+"""benchmarks/gpu_frame_targets.py end to end with --smoke (the lead runs it once on the GPU machine; this
+makes sure it cannot crash there for a reason a CPU machine would show)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_gpu_frame_targets_smoke(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    res = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "gpu_frame_targets.py"), str(tmp_path / "out"),
+                          "--smoke", "--frames", "1"], capture_output=True, text=True, timeout=300, env=env, cwd=ROOT)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    out = tmp_path / "out"
+    for name in ("environment.json", "targets.json", "targets.txt", "profile-1-tree.txt", "profile-1000-trees.txt",
+                 "feedback.json", "feedback.txt", "summary.txt"):
+        assert (out / name).is_file(), name
+    targets = json.loads((out / "targets.json").read_text())
+    assert [r["name"] for r in targets["results"]] == ["thesis reference (1 tree)", "100 trees", "1,000 trees with LOD"]
+    for r in targets["results"]:
+        assert not r.get("skipped"), r
+        assert r["throughput_ms"] > 0 and r["floor"]["throughput_ms"] > 0 and r["gpu_ms"]
+    assert "cumulative" in (out / "profile-1-tree.txt").read_text()
+    assert "UTC" in res.stdout
