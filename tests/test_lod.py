@@ -158,3 +158,34 @@ def test_selector_draws_sum_to_one():
         np.add.at(total, idx, cov)
     np.testing.assert_allclose(total, 1.0)
     assert out.shadow_levels(1, sel.n_levels).min() >= 1
+
+
+def _dithered_out(dither, xy):
+    """NumPy twin of lib/lod_dither.glsl."""
+    n = np.modf(52.9829189 * np.modf(xy @ np.array([0.06711056, 0.00583715]))[0])[0]
+    if dither == 0.0:
+        return np.zeros(len(xy), bool)
+    return n < dither if dither > 0 else n >= -dither
+
+
+def test_asset_lods_dither_masks_are_complementary():
+    from realtime.lod import AssetLods, LodSettings
+    from scenes.scene import Camera
+
+    full = load_tree("tree-dense-ci")
+    n = 60
+    mats = np.tile(np.eye(4), (n, 1, 1))
+    mats[:, 2, 3] = -np.geomspace(3.0, 600.0, n)
+    lods = AssetLods(full, mats, LodSettings())
+    per_level = lods.frame(Camera(position=(0, 2, 0), target=(0, 2, -1), fov_y_deg=50.0), height_px=1080)
+    yy, xx = np.mgrid[0:64, 0:64]
+    xy = np.c_[xx.ravel(), yy.ravel()].astype(np.float64)
+    drawn = np.zeros((n, len(xy)))
+    for idx, dither in per_level:
+        for i, d in zip(idx, dither):
+            drawn[i] += ~_dithered_out(float(d), xy)
+    np.testing.assert_array_equal(drawn, 1.0)      # every pixel of every instance drawn by exactly one level
+    assert any(np.any(d != 0) for _, d in per_level)   # some instance is inside a fade band
+    shadow = lods.shadow()
+    assert sum(len(s) for s in shadow) == n and len(shadow[0]) == 0   # the shadow pass is one level coarser
+    assert [lvl.triangles for lvl in lods.levels] == sorted((lvl.triangles for lvl in lods.levels), reverse=True)

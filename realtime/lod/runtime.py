@@ -1,0 +1,105 @@
+"""Levels of detail inside the renderer: per tree asset, its level chain (:mod:`.simplify`) and the
+per-frame choice for its instances (:mod:`.select`), as the instanced draws of each level take them.
+
+:class:`LodSettings` is the renderer option (``RenderOptions.lod``). :class:`AssetLods` holds one
+asset's levels and selector; per frame :meth:`AssetLods.frame` gives, for every level, the instance
+indices to draw and each one's dither value (``lib/lod_dither.glsl``: 0 drawn whole, ``+t`` the finer
+level fading out, ``-t`` the coarser one fading in), and :meth:`AssetLods.shadow` the instances each
+level draws in the shadow pass (``shadow_offset`` levels coarser than the colour pass's, no fade).
+
+References
+----------
+Kusternig, A. (2009). Real-Time Rendering of Dynamic Vegetation. Diploma thesis, TU Wien, section 7.2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from realtime.lod.select import LodSelector
+from realtime.lod.simplify import DEFAULT_LODS, LodLevel, LodSpec, lod_chain
+from scenes.errors import CanopyError
+
+__all__ = ["LodSettings", "AssetLods", "level_ao"]
+
+
+@dataclass(frozen=True)
+class LodSettings:
+    """``levels``: the :class:`LodSpec` of L0..Ln (L0 must be the full tree); ``switch_px``: projected
+    bounding-sphere diameters (pixels) where L(k+1) replaces Lk, decreasing; ``hysteresis`` and
+    ``band``: fractions of a switch size (:mod:`realtime.lod.select`); ``shadow_offset``: how many
+    levels coarser the shadow pass draws; ``seed``: the leaf ranks."""
+
+    levels: tuple[LodSpec, ...] = DEFAULT_LODS
+    switch_px: tuple[float, ...] = (400.0, 150.0, 50.0)
+    hysteresis: float = 0.05
+    band: float = 0.2
+    shadow_offset: int = 1
+    seed: int = 0
+
+    def validate(self) -> "LodSettings":
+        if len(self.levels) < 1 or self.levels[0].keep != 1.0 or self.levels[0].max_branch_level != 3:
+            raise CanopyError("LodSettings.levels: start with the full tree, LodSpec(1.0, 3)")
+        if len(self.switch_px) != len(self.levels) - 1:
+            raise CanopyError(f"LodSettings: {len(self.levels)} levels need {len(self.levels) - 1} switch sizes, "
+                              f"not {len(self.switch_px)}")
+        if not 0 <= int(self.shadow_offset) < len(self.levels):
+            raise CanopyError(f"LodSettings.shadow_offset {self.shadow_offset}: use 0 to {len(self.levels) - 1}")
+        LodSelector(np.zeros((0, 3)), np.zeros(0), self.switch_px, hysteresis=self.hysteresis, band=self.band)
+        return self
+
+
+def level_ao(ao: dict[str, np.ndarray], level: LodLevel) -> dict[str, np.ndarray]:
+    """L0's per-vertex AO (``{"branches", "leaves_front", "leaves_back"}``) restricted to ``level``."""
+    b, front = level.vertex_subset(ao["branches"], ao["leaves_front"])
+    _, back = level.vertex_subset(None, ao["leaves_back"])
+    return {"branches": b, "leaves_front": front, "leaves_back": back}
+
+
+class AssetLods:
+    """One tree asset's levels and the per-frame choice for its instances (module docstring)."""
+
+    def __init__(self, asset, matrices: np.ndarray, settings: LodSettings, *, bound_margin: float = 1.0) -> None:
+        self.settings = settings.validate()
+        self.levels = lod_chain(asset, settings.levels, seed=settings.seed)
+        lo, hi = asset.bbox()
+        centre = 0.5 * (lo + hi)
+        radius = bound_margin * float(np.linalg.norm(hi - centre))
+        m = np.asarray(matrices, np.float64)
+        centres = m[:, :3, :3] @ centre + m[:, :3, 3]
+        radii = radius * np.linalg.norm(m[:, :3, 0], axis=1)
+        self.selector = LodSelector(centres, radii, settings.switch_px, hysteresis=settings.hysteresis,
+                                    band=settings.band)
+        self.selection = None
+
+    @property
+    def n_levels(self) -> int:
+        return len(self.levels)
+
+    def frame(self, camera, *, height_px: int, visible: np.ndarray | None = None
+              ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per level: (instance indices, dither values) of the colour and depth passes this frame;
+        ``visible``: indices that survived frustum culling (None: all)."""
+        self.selection = sel = self.selector.update(camera, height_px=height_px)
+        out = []
+        keep = None
+        if visible is not None:
+            keep = np.zeros(len(sel.levels), bool)
+            keep[np.asarray(visible, np.int64)] = True
+        for k, (idx, cov) in enumerate(sel.draws(self.n_levels)):
+            own = sel.fine[idx] == k            # this level is the instance's finer one: it fades out
+            dither = np.where(cov >= 1.0, 0.0, np.where(own, 1.0 - cov, -cov))
+            if keep is not None:
+                m = keep[idx]
+                idx, dither = idx[m], dither[m]
+            out.append((idx, dither.astype(np.float32)))
+        return out
+
+    def shadow(self) -> list[np.ndarray]:
+        """Per level: the instances whose shadow casters it draws (after :meth:`frame`)."""
+        if self.selection is None:
+            raise CanopyError("AssetLods.shadow: call frame() first")
+        lv = self.selection.shadow_levels(self.settings.shadow_offset, self.n_levels)
+        return [np.flatnonzero(lv == k) for k in range(self.n_levels)]
