@@ -158,7 +158,7 @@ def run_targets(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, 
 
 def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[int, int], lod: bool, renders: int,
                    animated: bool) -> None:
-    from realtime.bench import BenchConfig, _camera, _DeferredFinish, _options, _scene
+    from realtime.bench import BenchConfig, _camera, _options, _scene
     from realtime.context import get_context
     from realtime.pipeline import Pipeline, PipelineSettings
 
@@ -168,17 +168,17 @@ def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[i
     scene = _scene(tree, trees)
     log(f"profile: {name} ({trees} trees, {size[0]}x{size[1]}, {renders} renders)")
     pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(),
-                    render_options=_options(cfg, None), timers=False, ctx=_DeferredFinish(ctx))
+                    render_options=_options(cfg, None), timers=False, ctx=ctx)
     try:
         cam = _camera(scene, cfg)
         for _ in range(5):
-            pipe.render(cam)
+            pipe.render(cam, finish=False)
         ctx.finish()
         prof = cProfile.Profile()
         t0 = time.perf_counter()
         prof.enable()
         for i in range(renders):
-            pipe.render(cam)
+            pipe.render(cam, finish=False)
             if i % 8 == 7:
                 prof.disable()
                 ctx.finish()

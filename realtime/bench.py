@@ -2,7 +2,8 @@
 
 Every configuration renders ``warmup`` frames, then is timed four ways (medians; milliseconds):
 
-* ``throughput_ms``: frames in flight, one ``glFinish`` every ``flush_every`` frames; the wall time of
+* ``throughput_ms``: frames in flight (``Pipeline.render(finish=False)``), one ``glFinish`` every
+  ``flush_every`` frames; the wall time of
   a batch over its frames: the frame time a user sees with vsync off;
 * ``latency_ms``: a ``glFinish`` after every frame (what the earlier bench called the frame time);
 * ``cpu_ms``: the CPU time of the calling thread inside :meth:`realtime.pipeline.Pipeline.render` alone
@@ -126,23 +127,6 @@ class BenchResult:
         return out
 
 
-class _DeferredFinish:
-    """The GL context with ``finish()`` left out, so that frames stay in flight (throughput); every
-    other attribute is the real context's."""
-
-    def __init__(self, ctx) -> None:
-        object.__setattr__(self, "_ctx", ctx)
-
-    def __getattr__(self, name):
-        return getattr(self._ctx, name)
-
-    def __setattr__(self, name, value) -> None:
-        setattr(self._ctx, name, value)
-
-    def finish(self) -> None:
-        pass
-
-
 def time_frames(render, finish, *, frames: int, warmup: int, flush_every: int = 8) -> Timing:
     """Throughput, latency and CPU medians (module docstring) of ``render()`` (one frame, no finish)
     and ``finish()`` (``glFinish``): ``warmup`` frames, then ``frames`` frames in batches of
@@ -262,7 +246,7 @@ def _options(cfg: BenchConfig, params) -> RenderOptions:
 
 def _triangles(pipe) -> int:
     """Triangles one frame's geometry pass draws (every mesh times its instances)."""
-    return int(sum(ibo.size // 12 * n for _vbo, ibo, _inst, n, _leaf, _a in pipe.renderer.meshes))
+    return int(sum(d.ibo.size // 12 * d.instance_count for d in pipe.renderer.meshes))
 
 
 def _median_timings(pipe, cam, *, frames: int, warmup: int) -> dict[str, float]:
@@ -330,10 +314,10 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
             scene = scenes[cfg.trees]
         options = _options(cfg, params)
         pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(), render_options=options,
-                        timers=False, ctx=_DeferredFinish(ctx))
+                        timers=False, ctx=ctx)
         cam = _camera(scene, cfg)
         try:
-            timing = time_frames(lambda: pipe.render(cam, dt=1.0 / 60.0), ctx.finish, frames=frames, warmup=warmup,
+            timing = time_frames(lambda: pipe.render(cam, dt=1.0 / 60.0, finish=False), ctx.finish, frames=frames, warmup=warmup,
                                  flush_every=flush_every)
             result = BenchResult(cfg, frames, timing, triangles=_triangles(pipe))
             if cfg.lod and not lod_available():

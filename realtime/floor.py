@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from scenes.errors import CanopyError
+
 __all__ = ["FloorFrame", "fullscreen_pass_sizes"]
 
 _HERE = Path(__file__).parent
@@ -55,20 +57,26 @@ class FloorFrame:
                                     fragment_shader=load_glsl(_HERE / "floor.frag.glsl")))
         self.fs = keep(ctx.program(vertex_shader=load_glsl(_HERE / "fullscreen.vert.glsl"),
                                    fragment_shader=load_glsl(_HERE / "floor.frag.glsl")))
+        from realtime.forward import VERTEX_LAYOUT
+
+        floats = sum(size for _, size in VERTEX_LAYOUT)
+        if tuple(VERTEX_LAYOUT[:2]) != (("in_position", 3), ("in_normal", 3)):
+            raise CanopyError("realtime.floor: the vertex layout no longer starts with position and normal")
         self.vaos = []
-        for vbo, ibo, inst, n, _is_leaf, _a in r.meshes:
-            self.vaos.append((keep(ctx.vertex_array(self.geo, [(vbo, "3f 44x", "in_position"),
-                                                               (inst, "16f/i", "in_model")], ibo)), n))
+        for d in r.meshes:
+            self.vaos.append((keep(ctx.vertex_array(self.geo, [(d.vbo, f"3f {4 * (floats - 3)}x", "in_position"),
+                                                               (d.instances, "16f/i", "in_model")], d.ibo)),
+                              d.instance_count))
         self.feedback = []
         if r.animated and not r.per_pass:
             self.fb_prog = keep(ctx.program(vertex_shader=load_glsl(_HERE / "floor_feedback.vert.glsl"),
                                             varyings=["out_position", "out_normal", "out_tangent"]))
             self._fb_fbo = keep(ctx.simple_framebuffer((1, 1)))
-            for k, (_anim, _attrs, _out, n) in r.animated.items():
-                vbo = r.meshes[k][0]
-                out = keep(ctx.buffer(reserve=n * 10 * 4))
-                vao = keep(ctx.vertex_array(self.fb_prog, [(vbo, "3f 3f 32x", "in_position", "in_normal")]))
-                self.feedback.append((vao, out, n))
+            for k, a in r.animated.items():
+                out = keep(ctx.buffer(reserve=a.vertex_count * 10 * 4))
+                vao = keep(ctx.vertex_array(self.fb_prog, [(r.meshes[k].vbo, f"3f 3f {4 * (floats - 6)}x", "in_position",
+                                                            "in_normal")]))
+                self.feedback.append((vao, out, a.vertex_count))
         w, h = pipe.width, pipe.height
         self.shadow_depth = keep(ctx.depth_texture((shadow_size, shadow_size)))
         self.fbo_shadow = keep(ctx.framebuffer(depth_attachment=self.shadow_depth))

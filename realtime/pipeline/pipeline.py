@@ -247,8 +247,10 @@ class Pipeline:
         return np.ascontiguousarray(a if np_dtype is np.uint8 else a.astype(np.float32))
 
     # ------------------------------------------------------------------------------------------
-    def render(self, camera: Camera, *, dt: float = 1.0 / 60.0) -> Frame:
-        """Render one frame from ``camera`` (its width/height are ignored: the pipeline's size wins)."""
+    def render(self, camera: Camera, *, dt: float = 1.0 / 60.0, finish: bool = True) -> Frame:
+        """Render one frame from ``camera`` (its width/height are ignored: the pipeline's size wins).
+        ``finish=False`` returns as soon as the frame is submitted, leaving it in flight (no
+        ``glFinish``, no timer readback: :attr:`Frame.timings_ms` stays empty); readbacks still wait."""
         import moderngl
 
         ctx, s, r = self.ctx, self.settings, self.renderer
@@ -387,8 +389,9 @@ class Pipeline:
                 self.final_tex = self.ldr_tex
         self._first_frame = False
         frame = Frame(self)
-        ctx.finish()
-        frame.timings_ms = self._timers.read() if self._timers.enabled else {}
+        if finish:
+            ctx.finish()
+            frame.timings_ms = self._timers.read() if self._timers.enabled else {}
         return frame
 
     def release(self) -> None:
