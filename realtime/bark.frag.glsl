@@ -35,9 +35,12 @@ uniform vec3 u_camera_pos;
 uniform vec3 u_sun_dir;
 uniform vec3 u_sun_irradiance;
 
+#include "lod_dither.glsl"
+
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
+flat in float v_lod_dither;   // level-of-detail cross-fade (lib/lod_dither.glsl)
 in vec3 v_ao_front;
 in vec4 v_tangent;
 
@@ -45,6 +48,8 @@ out vec4 frag_color;
 
 void main()
 {
+    if (lod_dithered_out(v_lod_dither, gl_FragCoord.xy))
+        discard;
 #ifdef UNSHADED
     vec3 flat_albedo = u_bark_mode == 0 ? u_bark_albedo : texture(u_bark_albedo_map, u_bark_repeat * v_uv).rgb;
     frag_color = vec4(flat_albedo * u_sky_radiance, 1.0);

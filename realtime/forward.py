@@ -83,6 +83,9 @@ class RenderOptions:
     params: the continuous knobs of the approximations, a :class:`realtime.params.ShadingParams`
         (None: the defaults, the thesis's model). When given, its shadow bias and filter radius replace
         those of ``shadows``. :meth:`SceneRenderer.set_params` changes them on a live renderer.
+    lod: a :class:`realtime.lod.LodSettings` to draw every generated tree's instances at levels of
+        detail chosen per instance and frame (thesis section 7.2; :meth:`SceneRenderer.select_lod`), with
+        a dithered cross-fade and a coarser shadow level; None draws the full trees.
     """
 
     supersample: int = 4
@@ -106,6 +109,7 @@ class RenderOptions:
     translucency_model: str = "hl2"
     bark_shader: str = "parallax"
     params: object | None = None
+    lod: object | None = None
 
     def validate(self) -> "RenderOptions":
         """Raise :class:`CanopyError` for an unknown mode or a wrong type; returns ``self``."""
@@ -129,6 +133,12 @@ class RenderOptions:
                 raise CanopyError(f"translucency_model '{self.translucency_model}': use 'hl2' or 'lambertian'")
             if self.hl2_mode not in ("510nm", "rgb"):
                 raise CanopyError(f"hl2_mode '{self.hl2_mode}': use '510nm' or 'rgb'")
+        if self.lod is not None:
+            from realtime.lod import LodSettings
+
+            if not isinstance(self.lod, LodSettings):
+                raise CanopyError(f"RenderOptions.lod: a realtime.lod.LodSettings, not {type(self.lod).__name__}")
+            self.lod.validate()
         return self
 
 
@@ -186,6 +196,8 @@ class MeshDraw:
     asset: TreeAsset
     mesh: object             # the scenes.mesh.Mesh drawn (with tangents)
     uvs: np.ndarray          # the uvs uploaded (flipped with ``flip_v``)
+    level: int = 0           # level of detail (0: the full mesh)
+    vertex_map: np.ndarray | None = None   # a level's vertices as indices into the full mesh's (None: L0)
 
 
 #: texture units of the bark maps (leaf maps: 0, 1 and 8-15; shadow map: 2-4; animation: 5-7)
@@ -286,6 +298,12 @@ class SceneRenderer:
         self.visible_buffers = []  # per asset: instance buffer the culled colour pass fills each frame
         self.drawn_instances = 0
         self.animations: dict[int, object] = {}
+        #: per asset index with levels of detail: its realtime.lod.AssetLods
+        self.lods: dict[int, object] = {}
+        self._lod_buffers: dict[tuple[int, int], tuple] = {}   # (asset, level) -> (view, dither, shadow) buffers
+        self._lod_counts: dict[tuple[int, int], tuple[int, int]] = {}   # (asset, level) -> (view, shadow) instances
+        self._lod_selected = False
+        self._instances_f32: list[np.ndarray] = []   # per asset: (N, 4, 4) float32 column-major instance matrices
         for a_index, asset in enumerate(self.assets):
             if options.animation is not None and asset.branches.triangle_count:
                 from realtime.animation.runtime import TreeAnimation
@@ -295,29 +313,67 @@ class SceneRenderer:
             lo, hi = asset.bbox()
             centre = 0.5 * (lo + hi)
             self.instance_data.append((matrices, centre, bound_margin * float(np.linalg.norm(hi - centre))))
-            inst = self._keep(ctx.buffer(np.stack([m.T for m in asset.instances]).astype(np.float32).tobytes()))
+            self._instances_f32.append(np.ascontiguousarray(matrices.transpose(0, 2, 1)).astype(np.float32))
+            inst = self._keep(ctx.buffer(self._instances_f32[-1].tobytes()))
             self.visible_buffers.append(self._keep(ctx.buffer(reserve=inst.size)))
-            for mesh, is_leaf, on in ((asset.branches, False, options.draw_branches),
-                                      (asset.leaves, True, options.draw_leaves)):
-                if mesh.triangle_count == 0 or not on:
-                    continue
-                if mesh.tangents is None:   # OBJ imports carry no tangents: derive them (the cached asset stays)
-                    mesh = replace(mesh, tangents=compute_tangents(mesh))
-                uvs = mesh.uvs.copy()
-                if options.flip_v and is_leaf:
-                    uvs[:, 1] = 1.0 - uvs[:, 1]
-                ao_front, ao_back = self._ao(asset, textures, is_leaf, mesh.vertex_count)
-                vbo = self._keep(ctx.buffer(_vertex_bytes(mesh.positions, mesh.normals, uvs, ao_front, ao_back)))
-                ibo = self._keep(ctx.buffer(mesh.indices.astype(np.uint32).tobytes()))
-                self.meshes.append(MeshDraw(vbo, ibo, inst, len(asset.instances), is_leaf, a_index, asset, mesh, uvs))
-                if self.thesis or not is_leaf:   # the bark shader and the thesis leaf shader read tangents
-                    self.tangent_buffers[len(self.meshes) - 1] = self._keep(ctx.buffer(
-                        np.asarray(mesh.tangents, np.float32).tobytes()))
-                if a_index in self.animations:
-                    anim = self.animations[a_index]
-                    attrs = self._keep(ctx.buffer(anim.attributes(mesh, is_leaf).tobytes()))
-                    out = self._keep(ctx.buffer(reserve=mesh.vertex_count * 10 * 4))
-                    self.animated[len(self.meshes) - 1] = AnimatedMesh(anim, attrs, out, mesh.vertex_count)
+            levels = [(0, asset.branches, asset.leaves, None, None)]
+            if options.lod is not None and asset.leaves.leaf_id is not None and asset.truth is not None:
+                from realtime.lod import AssetLods
+
+                lods = self.lods[a_index] = AssetLods(asset, matrices, options.lod, bound_margin=bound_margin)
+                levels = [(k, lvl.asset.branches, lvl.asset.leaves, lvl.branch_vertices, lvl.leaf_vertices)
+                          for k, lvl in enumerate(lods.levels)]
+                n = len(asset.instances)
+                for k in range(lods.n_levels):
+                    self._lod_buffers[(a_index, k)] = (self._keep(ctx.buffer(reserve=n * 64)),
+                                                       self._keep(ctx.buffer(reserve=n * 4)),
+                                                       self._keep(ctx.buffer(reserve=n * 64)))
+                    self._lod_counts[(a_index, k)] = (0, 0)
+            full = {False: asset.branches, True: asset.leaves}
+            for level, branches, leaves, b_map, l_map in levels:
+                for mesh, is_leaf, on, vmap in ((branches, False, options.draw_branches, b_map),
+                                                (leaves, True, options.draw_leaves, l_map)):
+                    if mesh.triangle_count == 0 or not on:
+                        continue
+                    self._add_mesh(a_index, asset, mesh, is_leaf, level, vmap, full[is_leaf], inst)
+
+    def _add_mesh(self, a_index: int, asset, mesh, is_leaf: bool, level: int, vertex_map, full_mesh, inst) -> None:
+        """Upload one mesh (a level of ``asset``'s branches or leaves; ``vertex_map``: its vertices in
+        ``full_mesh``, None for the full mesh) with the AO and animation data of the full mesh's vertices."""
+        ctx, options = self.ctx, self.options
+        if mesh.tangents is None:   # OBJ imports carry no tangents: derive them (the cached asset stays)
+            mesh = replace(mesh, tangents=compute_tangents(mesh))
+        uvs = mesh.uvs.copy()
+        if options.flip_v and is_leaf:
+            uvs[:, 1] = 1.0 - uvs[:, 1]
+        ao_front, ao_back = self._mesh_ao(asset, is_leaf, full_mesh.vertex_count, vertex_map)
+        vbo = self._keep(ctx.buffer(_vertex_bytes(mesh.positions, mesh.normals, uvs, ao_front, ao_back)))
+        ibo = self._keep(ctx.buffer(mesh.indices.astype(np.uint32).tobytes()))
+        if level or a_index in self.lods:
+            inst = self._lod_buffers[(a_index, level)][0]
+        self.meshes.append(MeshDraw(vbo, ibo, inst, len(asset.instances), is_leaf, a_index, asset, mesh, uvs,
+                                    level=level, vertex_map=vertex_map))
+        if self.thesis or not is_leaf:   # the bark shader and the thesis leaf shader read tangents
+            self.tangent_buffers[len(self.meshes) - 1] = self._keep(ctx.buffer(
+                np.asarray(mesh.tangents, np.float32).tobytes()))
+        if a_index in self.animations:
+            anim = self.animations[a_index]
+            if vertex_map is None:
+                attributes = anim.attributes(mesh, is_leaf)
+            else:   # the full mesh's animation data of the kept vertices: the level moves as L0 does
+                source = full_mesh if full_mesh.tangents is not None else replace(
+                    full_mesh, tangents=compute_tangents(full_mesh))
+                attributes = anim.attributes(source, is_leaf)[vertex_map]
+            attrs = self._keep(ctx.buffer(np.ascontiguousarray(attributes, np.float32).tobytes()))
+            out = self._keep(ctx.buffer(reserve=mesh.vertex_count * 10 * 4))
+            self.animated[len(self.meshes) - 1] = AnimatedMesh(anim, attrs, out, mesh.vertex_count)
+
+    def _mesh_ao(self, asset, is_leaf: bool, n_full: int, vertex_map) -> tuple[np.ndarray, np.ndarray]:
+        """The full mesh's AO (:meth:`_ao`), restricted to a level's vertices when ``vertex_map`` is given."""
+        front, back = self._ao(asset, self.textures, is_leaf, n_full)
+        if vertex_map is None:
+            return front, back
+        return front[vertex_map], back[vertex_map]
 
     def _thesis_setup(self, textures: LeafTextureSet) -> None:
         """Material uniforms and the extra textures of ``leaf_hl2.frag.glsl`` on units 8-15."""
@@ -401,7 +457,8 @@ class SceneRenderer:
         self.shadow.settings = self._shadow_settings().validate()
         if "ao" in changed and self.options.ao:
             for d in self.meshes:
-                ao_front, ao_back = self._ao(d.asset, self.textures, d.is_leaf, d.mesh.vertex_count)
+                n_full = (d.asset.leaves if d.is_leaf else d.asset.branches).vertex_count
+                ao_front, ao_back = self._mesh_ao(d.asset, d.is_leaf, n_full, d.vertex_map)
                 d.vbo.write(_vertex_bytes(d.mesh.positions, d.mesh.normals, d.uvs, ao_front, ao_back))
         if "hl2" in changed and self.thesis:
             from realtime import leaf_shading
@@ -436,12 +493,22 @@ class SceneRenderer:
         self._resources.append(resource)
         return resource
 
-    def vao(self, prog, k: int, *, culled: bool = False):
-        key = (prog.glo, k, culled)
+    def vao(self, prog, k: int, *, culled: bool = False, shadow: bool = False):
+        """Mesh ``k``'s vertex array for ``prog`` (cached): its instances, or the frustum-culled ones
+        (``culled``); a level-of-detail mesh draws this frame's selection for the view, or with
+        ``shadow`` for the shadow pass (:meth:`select_lod`)."""
         d = self.meshes[k]
+        lod = (d.asset_index, d.level) in self._lod_buffers
+        key = (prog.glo, k, culled and not lod, shadow and lod)
         if key not in self._vaos:
-            inst = self.visible_buffers[d.asset_index] if culled else d.instances
-            content = [(d.vbo, *_vertex_format()), (inst, "16f/i", "in_model")]
+            inst = self.visible_buffers[d.asset_index] if culled and not lod else d.instances
+            extra = []
+            if lod:
+                view, dither, shadow_inst = self._lod_buffers[(d.asset_index, d.level)]
+                inst = shadow_inst if shadow else view
+                if not shadow:
+                    extra = [(dither, "1f/i", "in_lod_dither")]
+            content = [(d.vbo, *_vertex_format()), (inst, "16f/i", "in_model"), *extra]
             if k in self.tangent_buffers and k not in self.animated:
                 content.append((self.tangent_buffers[k], "4f", "in_tangent"))
             if k in self.animated:
@@ -452,7 +519,7 @@ class SceneRenderer:
                     moved = (a.output, "3f 3f 4f", "in_position", "in_normal", "in_tangent") \
                         if self.thesis or not d.is_leaf else (a.output, "3f 3f 16x", "in_position", "in_normal")
                     content = [moved, (d.vbo, *_vertex_format("in_uv", "in_ao_front", "in_ao_back")),
-                               (inst, "16f/i", "in_model")]
+                               (inst, "16f/i", "in_model"), *extra]
             self._vaos[key] = self._keep(self.ctx.vertex_array(prog, content, d.ibo, skip_errors=True))
         vao = self._vaos[key]
         if self.per_pass and k in self.animated:
@@ -475,6 +542,9 @@ class SceneRenderer:
             return
         for k, a in self.animated.items():
             d = self.meshes[k]
+            if self._lod_selected and (d.asset_index, d.level) in self._lod_counts \
+                    and not any(self._lod_counts[(d.asset_index, d.level)]):
+                continue   # a level no instance draws this frame: nothing to animate
             fb = a.animation.feedback()
             key = ("feedback", k)
             if key not in self._vaos:
@@ -485,10 +555,47 @@ class SceneRenderer:
             fb.use_target()
             self._vaos[key].transform(a.output, mode=moderngl.POINTS, vertices=a.vertex_count)
 
-    def draw_calls(self):
-        """``(make_vao(program), instances, is_leaf)`` for every mesh, as the shadow pass takes them."""
-        return [((lambda prog, k=k: self.vao(prog, k)), d.instance_count, d.is_leaf)
-                for k, d in enumerate(self.meshes)]
+    def _count(self, d, *, shadow: bool) -> int:
+        c = self._lod_counts.get((d.asset_index, d.level))
+        return d.instance_count if c is None else c[1 if shadow else 0]
+
+    def draw_calls(self, *, shadow: bool = False):
+        """``(make_vao(program), instances, is_leaf)`` for every mesh with instances to draw, as the
+        shadow pass (``shadow=True``: the levels of detail's shadow selection) and the depth-first pass
+        take them."""
+        return [((lambda prog, k=k: self.vao(prog, k, shadow=shadow)), self._count(d, shadow=shadow), d.is_leaf)
+                for k, d in enumerate(self.meshes) if self._count(d, shadow=shadow)]
+
+    def select_lod(self, camera, *, height_px: int) -> None:
+        """Choose this frame's level per tree instance (:class:`realtime.lod.AssetLods`) from ``camera``
+        for an image ``height_px`` high, and write each level's instances (view: frustum-culled, with
+        their dither values; shadow: every instance, ``shadow_offset`` levels coarser). Call before the
+        frame's :meth:`set_time`, :meth:`render_shadows` and :meth:`draw`; without levels, nothing."""
+        if not self.lods:
+            return
+        vp = None
+        if self.options.frustum_culling:
+            near, far = self.near_far(camera)
+            vp = view_projection(camera, near=near, far=far)
+        for a_index, lods in self.lods.items():
+            visible = self._visible(a_index, vp) if vp is not None else None
+            mats = self._instances_f32[a_index]
+            for k, (idx, dither) in enumerate(lods.frame(camera, height_px=height_px, visible=visible)):
+                view, dither_buf, _ = self._lod_buffers[(a_index, k)]
+                if len(idx):
+                    view.write(mats[idx].tobytes())
+                    dither_buf.write(dither.tobytes())
+                self._lod_counts[(a_index, k)] = (len(idx), 0)
+            for k, idx in enumerate(lods.shadow()):
+                if len(idx):
+                    self._lod_buffers[(a_index, k)][2].write(mats[idx].tobytes())
+                self._lod_counts[(a_index, k)] = (self._lod_counts[(a_index, k)][0], len(idx))
+        self._lod_selected = True
+
+    @property
+    def drawn_triangles(self) -> int:
+        """Triangles of the colour pass's meshes times the instances each draws (the last selection)."""
+        return int(sum(d.mesh.triangle_count * self._count(d, shadow=False) for d in self.meshes))
 
     def near_far(self, camera) -> tuple[float, float]:
         return _near_far(self._corners, np.asarray(camera.position, dtype=np.float64))
@@ -499,7 +606,9 @@ class SceneRenderer:
         self.ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.albedo.use(0)
-        self.shadow.render(self.draw_calls(), self.world_points, self.scene.sun.unit_direction(),
+        if self.lods and not self._lod_selected:
+            raise CanopyError("levels of detail: call SceneRenderer.select_lod(camera, height_px=...) before the frame")
+        self.shadow.render(self.draw_calls(shadow=True), self.world_points, self.scene.sun.unit_direction(),
                            alpha_cutoff=self.options.alpha_cutoff)
 
     def sky_ambient(self) -> tuple[int, tuple[float, float, float]]:
@@ -570,21 +679,27 @@ class SceneRenderer:
             tex.use(unit)
         self.ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
         self.ctx.enable(moderngl.DEPTH_TEST)
+        if self.lods and not self._lod_selected:
+            raise CanopyError("levels of detail: call SceneRenderer.select_lod(camera, height_px=...) before the frame")
         visible = {}
         if options.frustum_culling:
             for a_index, (matrices, _, _) in enumerate(self.instance_data):
+                if a_index in self.lods:   # select_lod culled them
+                    continue
                 idx = self._visible(a_index, vp)
                 visible[a_index] = len(idx)
                 if len(idx) and len(idx) < len(matrices):
-                    self.visible_buffers[a_index].write(
-                        np.ascontiguousarray(matrices[idx].transpose(0, 2, 1)).astype(np.float32).tobytes())
+                    self.visible_buffers[a_index].write(self._instances_f32[a_index][idx].tobytes())
         for k, d in enumerate(self.meshes):
             prog = self.leaf_prog if d.is_leaf else self.bark_prog
-            count = visible.get(d.asset_index, d.instance_count)
+            lod = (d.asset_index, d.level) in self._lod_counts
+            count = self._count(d, shadow=False) if lod else visible.get(d.asset_index, d.instance_count)
             if count == 0:
                 continue
-            self.vao(prog, k, culled=count < d.instance_count).render(moderngl.TRIANGLES, instances=count)
-        self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data))
+            self.vao(prog, k, culled=not lod and count < d.instance_count).render(moderngl.TRIANGLES, instances=count)
+        self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data)
+                                   if a not in self.lods) + sum(
+            len(lods.selection.levels) if lods.selection is not None else 0 for lods in self.lods.values())
 
     def release(self) -> None:
         for anim in self.animations.values():
@@ -615,6 +730,7 @@ def render_scene(scene: Scene, *, camera: str | None = None, textures: LeafTextu
         color = ctx.texture((width, height), 4, dtype="f4")
         depth = ctx.depth_renderbuffer((width, height))
         fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+        renderer.select_lod(cam, height_px=height)
         if options.animation is not None:
             renderer.set_time(float(getattr(options.animation, "time", 0.0)))
         renderer.render_shadows()

@@ -13,6 +13,7 @@ in vec3 in_ao_front;  // per-vertex AO of the hemisphere around +normal (ones wh
 in vec3 in_ao_back;   // ... and around -normal (leaves; branches repeat the front)
 in mat4 in_model;   // per instance: scale, rotation about +Y, translation
 in vec4 in_tangent; // +u tangent, w = handedness (leaves; read only by the thesis leaf shader and the animation)
+in float in_lod_dither;  // per instance: the level-of-detail cross-fade (lib/lod_dither.glsl); 0 when unbound
 
 #ifdef ANIMATE
 // per-pass animation (realtime/animation/runtime.py "per-pass"): every pass bends the vertex itself
@@ -28,6 +29,7 @@ out vec2 v_uv;
 out vec3 v_ao_front;
 out vec3 v_ao_back;
 out vec4 v_tangent;
+flat out float v_lod_dither;
 
 void main()
 {
@@ -44,5 +46,6 @@ void main()
     v_uv = in_uv;
     v_ao_front = in_ao_front;
     v_ao_back = in_ao_back;
+    v_lod_dither = in_lod_dither;
     gl_Position = u_view_proj * world;
 }

@@ -30,9 +30,12 @@ uniform float u_roughness;              // Beckmann m
 uniform float u_ior;
 uniform vec3 u_translucency_scale = vec3(1.0);  // ShadingParams: scale times tint, on all transmitted light
 
+#include "lod_dither.glsl"
+
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
+flat in float v_lod_dither;   // level-of-detail cross-fade (lib/lod_dither.glsl)
 in vec3 v_ao_front;
 in vec3 v_ao_back;
 in vec4 v_tangent;
@@ -41,6 +44,8 @@ out vec4 frag_color;
 
 void main()
 {
+    if (lod_dithered_out(v_lod_dither, gl_FragCoord.xy))
+        discard;
     vec4 albedo = texture(u_albedo, v_uv);
     if (albedo.a < u_alpha_cutoff)
         discard;

@@ -13,9 +13,12 @@ uniform float u_alpha_cutoff;
 uniform int u_translucency_enabled;
 uniform vec3 u_translucency_scale = vec3(1.0);  // ShadingParams: scale times tint
 
+#include "lod_dither.glsl"
+
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
+flat in float v_lod_dither;   // level-of-detail cross-fade (lib/lod_dither.glsl)
 in vec3 v_ao_front;
 in vec3 v_ao_back;
 
@@ -23,6 +26,8 @@ out vec4 frag_color;
 
 void main()
 {
+    if (lod_dithered_out(v_lod_dither, gl_FragCoord.xy))
+        discard;
     vec4 albedo = texture(u_albedo, v_uv);
     if (albedo.a < u_alpha_cutoff)
         discard;

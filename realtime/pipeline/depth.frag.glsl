@@ -7,14 +7,19 @@ uniform float u_alpha_cutoff;
 uniform vec3 u_camera_pos;
 uniform vec3 u_camera_forward;
 
+#include "lod_dither.glsl"
+
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
+flat in float v_lod_dither;   // level-of-detail cross-fade (lib/lod_dither.glsl)
 
 out float frag_depth;
 
 void main()
 {
+    if (lod_dithered_out(v_lod_dither, gl_FragCoord.xy))
+        discard;
     if (u_alpha_test != 0 && texture(u_albedo, v_uv).a < u_alpha_cutoff)
         discard;
     frag_depth = dot(v_world - u_camera_pos, u_camera_forward);

@@ -263,6 +263,7 @@ class Pipeline:
         T = self._timers
         sun_dir = self.scene.sun.unit_direction()
 
+        r.select_lod(cam, height_px=self.height)   # levels of detail: before animation and shadows
         with T("animation"):
             if r.animated:
                 if self._animation is not None:  # an external clock (the viewer edits the parameters)
