@@ -1,0 +1,57 @@
+"""Levels of detail drawn by the real-time renderer: with every instance at L0 the image is the full
+renderer's, bit for bit (static and animated); forced to the coarsest level it draws that level's
+triangles, covers about the same pixels and keeps the frame's brightness close."""
+
+import numpy as np
+
+from realtime.animation import AnimationParams
+from realtime.forward import RenderOptions, SceneRenderer, render_scene
+from realtime.lod import LodSettings
+from scenes.catalogue import grove
+from scenes.scene import Camera
+
+FULL = LodSettings(switch_px=(1.0, 0.5, 0.2), shadow_offset=0)   # every tree larger than a pixel: L0
+COARSEST = LodSettings(switch_px=(1e6, 5e5, 2e5))        # every tree smaller: L3
+
+
+def _scene():
+    sc = grove(2)
+    cams = dict(sc.cameras)
+    cams["far"] = Camera(**{**cams["far"].__dict__, "width": 96, "height": 96})
+    from dataclasses import replace
+
+    return replace(sc, cameras=cams)
+
+
+def test_all_at_l0_is_the_full_render():
+    sc = _scene()
+    a = render_scene(sc, options=RenderOptions(supersample=1, ao=False))
+    b = render_scene(sc, options=RenderOptions(supersample=1, ao=False, lod=FULL))
+    np.testing.assert_array_equal(a, b)
+    anim = AnimationParams(wind=(0.05, 0.0, 0.02), wind_strength=1.0, time=1.3)
+    a = render_scene(sc, options=RenderOptions(supersample=1, ao=False, animation=anim))
+    b = render_scene(sc, options=RenderOptions(supersample=1, ao=False, animation=anim, lod=FULL))
+    np.testing.assert_array_equal(a, b)
+
+
+def test_coarsest_level_draws_its_triangles_and_covers_the_same_crowns():
+    sc = _scene()
+    cam = sc.camera("far")
+    r = SceneRenderer(sc, options=RenderOptions(supersample=1, ao=False, lod=COARSEST))
+    try:
+        r.select_lod(cam, height_px=cam.height)
+        levels = r.lods[0].levels
+        assert r.drawn_triangles == levels[-1].triangles * 4
+        assert levels[-1].triangles < 0.25 * levels[0].triangles
+    finally:
+        r.release()
+    full = render_scene(sc, options=RenderOptions(supersample=1, ao=False))
+    coarse = render_scene(sc, options=RenderOptions(supersample=1, ao=False, lod=COARSEST))
+    # measured (llvmpipe, 96x96, this grove): coverage 0.110 at L0, 0.121 / 0.140 / 0.168 at L1 / L2 / L3,
+    # mean green 0.1048 at L0, 0.1031 / 0.1019 / 0.1003: the area is preserved, but a tenth of the leaves
+    # at 3.2 x their size overlap each other less, so they cover more of the crown (the lod section of
+    # the suites measures what that costs against the full tree)
+    cov_full, cov_coarse = (full[..., 3] > 0).mean(), (coarse[..., 3] > 0).mean()
+    assert cov_full < cov_coarse < 1.7 * cov_full
+    lum_full, lum_coarse = full[..., 1].mean(), coarse[..., 1].mean()
+    assert abs(lum_coarse - lum_full) < 0.1 * lum_full
