@@ -245,8 +245,9 @@ def _options(cfg: BenchConfig, params) -> RenderOptions:
 
 
 def _triangles(pipe) -> int:
-    """Triangles one frame's geometry pass draws (every mesh times its instances)."""
-    return int(sum(d.ibo.size // 12 * d.instance_count for d in pipe.renderer.meshes))
+    """Triangles of the last frame's colour pass (every mesh times the instances it drew; levels of
+    detail: the last selection; frustum culling of trees without levels not counted)."""
+    return pipe.renderer.drawn_triangles
 
 
 def _median_timings(pipe, cam, *, frames: int, warmup: int) -> dict[str, float]:

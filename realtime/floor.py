@@ -5,14 +5,16 @@ A :class:`FloorFrame` is built from a pipeline and shares its vertex, index and 
 
 * the transform-feedback pass (animated pipelines in ``"feedback"`` mode): a pass-through capture of
   the same vertices in the same 10-float layout (position, normal, tangent);
-* the shadow pass: every mesh, every instance, into a depth-only map of the pipeline's shadow size;
-* the depth and colour passes: every mesh, every instance, constant colour, at the pipeline's size;
+* the shadow pass: every mesh with the instances the pipeline's last frame drew in its shadow pass
+  (levels of detail: that frame's selection), into a depth-only map of the pipeline's shadow size;
+* the depth and colour passes: every mesh with the instances of the last frame's view (levels of
+  detail: that frame's selection; no frustum culling of trees without levels), constant colour;
 * the post chain: one full-screen triangle with a constant fragment shader per full-screen pass of the
   pipeline, each at that pass's target size (sky, shaft mask and shafts at a quarter, the luminance
   chain down to 1x1, adaptation, bloom bright-pass at a half and its down-sample and two blurs, tone
   mapping, edge AA; :meth:`realtime.pipeline.Pipeline.render`, thesis section 6.3).
 
-No textures, no alpha test, no lighting, no frustum culling: the lower bound on the same work.
+No textures, no alpha test, no lighting, no dither: the lower bound on the same work.
 """
 
 from __future__ import annotations
@@ -62,11 +64,12 @@ class FloorFrame:
         floats = sum(size for _, size in VERTEX_LAYOUT)
         if tuple(VERTEX_LAYOUT[:2]) != (("in_position", 3), ("in_normal", 3)):
             raise CanopyError("realtime.floor: the vertex layout no longer starts with position and normal")
-        self.vaos = []
-        for d in r.meshes:
-            self.vaos.append((keep(ctx.vertex_array(self.geo, [(d.vbo, f"3f {4 * (floats - 3)}x", "in_position"),
-                                                               (d.instances, "16f/i", "in_model")], d.ibo)),
-                              d.instance_count))
+        self.vaos = {False: [], True: []}   # per pass (view, shadow): (vao, mesh index)
+        for k, d in enumerate(r.meshes):
+            for shadow in (False, True):
+                buf, _ = r.instances(k, shadow=shadow)
+                self.vaos[shadow].append((keep(ctx.vertex_array(
+                    self.geo, [(d.vbo, f"3f {4 * (floats - 3)}x", "in_position"), (buf, "16f/i", "in_model")], d.ibo)), k))
         self.feedback = []
         if r.animated and not r.per_pass:
             self.fb_prog = keep(ctx.program(vertex_shader=load_glsl(_HERE / "floor_feedback.vert.glsl"),
@@ -106,16 +109,21 @@ class FloorFrame:
         ctx.viewport = (0, 0, *self.shadow_depth.size)
         self.fbo_shadow.clear(depth=1.0)
         self.geo["u_view_proj"].write(shadow_proj_bytes)
-        for vao, n in self.vaos:
-            vao.render(mgl.TRIANGLES, instances=n)
+        r = self.pipe.renderer
+        for vao, k in self.vaos[True]:
+            n = r.instances(k, shadow=True)[1]
+            if n:
+                vao.render(mgl.TRIANGLES, instances=n)
         self.fbo_main.use()
         ctx.viewport = (0, 0, self.pipe.width, self.pipe.height)
         self.fbo_main.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self.geo["u_view_proj"].write(view_proj_bytes)
         for func in ("<", "<="):   # the depth-first pass, then the colour pass over its depth (as the pipeline)
             ctx.depth_func = func
-            for vao, n in self.vaos:
-                vao.render(mgl.TRIANGLES, instances=n)
+            for vao, k in self.vaos[False]:
+                n = r.instances(k)[1]
+                if n:
+                    vao.render(mgl.TRIANGLES, instances=n)
         ctx.depth_func = "<"
         ctx.disable(mgl.DEPTH_TEST)
         for fbo, size in self.targets:

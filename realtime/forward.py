@@ -559,6 +559,15 @@ class SceneRenderer:
         c = self._lod_counts.get((d.asset_index, d.level))
         return d.instance_count if c is None else c[1 if shadow else 0]
 
+    def instances(self, k: int, *, shadow: bool = False) -> tuple[object, int]:
+        """Mesh ``k``'s instance-matrix buffer and instance count for this frame: all instances, or a
+        level of detail's selection for the view or (``shadow``) the shadow pass (no frustum culling
+        of trees without levels)."""
+        d = self.meshes[k]
+        buffers = self._lod_buffers.get((d.asset_index, d.level))
+        buf = d.instances if buffers is None else buffers[2 if shadow else 0]
+        return buf, self._count(d, shadow=shadow)
+
     def draw_calls(self, *, shadow: bool = False):
         """``(make_vao(program), instances, is_leaf)`` for every mesh with instances to draw, as the
         shadow pass (``shadow=True``: the levels of detail's shadow selection) and the depth-first pass
