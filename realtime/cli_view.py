@@ -36,7 +36,8 @@ def view(scene: str = typer.Argument("tree-dense", help="scene name or path to a
          screenshot: Path = typer.Option(None, help="with --frames: save the last frame, GUI included (.png)"),
          vsync: bool = typer.Option(True, "--vsync/--no-vsync", help="wait for the display's refresh"),
          params: Path = typer.Option(None, "--params", help="start from these shading parameters (TOML, realtime.params); the GUI's save writes them back"),
-         params_save_to: Path = typer.Option(None, "--params-save-to", help="file the GUI's 'save parameters' writes (default: --params, else shading-params.toml)")) -> None:
+         params_save_to: Path = typer.Option(None, "--params-save-to", help="file the GUI's 'save parameters' writes (default: --params, else shading-params.toml)"),
+         lod: bool = typer.Option(False, "--lod/--no-lod", help="levels of detail for the trees (realtime.lod)")) -> None:
     """Open SCENE in a window: fly camera (WASD + mouse), GUI for every pass and parameter, frame times."""
     from realtime.viewer.app import ViewerOptions, format_stats, run_viewer
 
@@ -48,7 +49,7 @@ def view(scene: str = typer.Argument("tree-dense", help="scene name or path to a
                                      render_scale=render_scale, backend=backend, frames=frames,
                                      screenshot=screenshot, path=path, record_to=record_to,
                                      shadow_size=shadow_size, ao=ao, vsync=vsync, params=params,
-                                     params_save_to=params_save_to))
+                                     params_save_to=params_save_to, lod=lod))
     typer.echo(format_stats(stats))
 
 

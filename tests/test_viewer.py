@@ -190,3 +190,17 @@ def test_dataclass_editor_field_kinds():
         h.add(10.0 + i, {"color": 1.0, "shadow": 4294.967295 if i == 0 else 2.0})
     assert len(h.cpu()) == 5 and h.gpu("shadow").tolist() == [2.0] * 5
     assert h.gpu_total().tolist() == [3.0] * 5 and h.latest() == {"color": 1.0, "shadow": 2.0}
+
+
+def test_view_with_levels_of_detail(xvfb_display, tmp_path):
+    """``canopy view --lod`` on a grove: frames render, and the far trees draw fewer triangles than all
+    trees at full detail would."""
+    from scenes.assets import load_tree
+
+    cmd = [sys.executable, "-m", "realtime.cli_view", "view", "grove", "--width", "320", "--height", "240",
+           "--frames", "2", "--no-vsync", "--shadow-size", "1024", "--no-ao", "--lod"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=_env(xvfb_display), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    stats = _viewer_stats(res.stdout)
+    full = load_tree("tree-dense-ci").counts()["triangles"] * 9
+    assert stats["frames"] == 2 and stats["lod"] and 0 < stats["drawn_triangles"] < full

@@ -66,6 +66,8 @@ class ViewerOptions:
     params: Path | None = None
     #: where the GUI's "save parameters" writes them (default: the --params file, else shading-params.toml)
     params_save_to: Path | None = None
+    #: levels of detail for the trees (realtime.lod.LodSettings defaults): forests at frame rate
+    lod: bool = False
 
 
 class Viewer:
@@ -93,6 +95,10 @@ class Viewer:
         self.render_options = RenderOptions(supersample=1, shadows=ShadowSettings(size=options.shadow_size).validate(),
                                             params=self.params)
         self.render_options.ao = bool(options.ao)
+        if options.lod:
+            from realtime.lod import LodSettings
+
+            self.render_options.lod = LodSettings()
         self.textures = texture_set_for(scene.leaf_textures, scene.base_dir)
         self.pipeline = None
         self._pipeline_size = None
@@ -473,6 +479,8 @@ def run_viewer(options: ViewerOptions) -> dict:
             "screenshot": str(options.screenshot) if options.screenshot is not None else None,
             "gl_renderer": wnd.ctx.info.get("GL_RENDERER"),
             "animation": viewer.animation is not None,
+            "lod": viewer.render_options.lod is not None,
+            "drawn_triangles": viewer.pipeline.renderer.drawn_triangles if viewer.pipeline is not None else 0,
             "path_keys": len(viewer.recorder.path),
             "camera": {"position": [round(float(x), 4) for x in viewer.fly.position],
                        "yaw_deg": round(viewer.fly.yaw_deg, 2), "pitch_deg": round(viewer.fly.pitch_deg, 2)},
