@@ -276,6 +276,13 @@ class SceneRenderer:
             _HERE / leaf_frag, **defines)))
         self.bark_prog = self._keep(ctx.program(vertex_shader=vert, fragment_shader=load_glsl(
             _HERE / "bark.frag.glsl", **defines)))
+        from realtime.uniforms import UniformWriter
+
+        self._writers = {self.leaf_prog.glo: UniformWriter(self.leaf_prog), self.bark_prog.glo: UniformWriter(self.bark_prog)}
+        self._lighting_key = None
+        self._lighting: dict = {}
+        self._vp_key = None
+        self._vp = None
         self.albedo = self._keep(_texture(ctx, textures.albedo, alpha_cutoff=options.alpha_cutoff))
         self.translucency = self._keep(_texture(ctx, textures.translucency))
         self.bark_maps = {unit: self._keep(_texture(ctx, image, repeat=True)) for unit, image in zip(
@@ -582,10 +589,7 @@ class SceneRenderer:
         frame's :meth:`set_time`, :meth:`render_shadows` and :meth:`draw`; without levels, nothing."""
         if not self.lods:
             return
-        vp = None
-        if self.options.frustum_culling:
-            near, far = self.near_far(camera)
-            vp = view_projection(camera, near=near, far=far)
+        vp = self.view_projection(camera)[0] if self.options.frustum_culling else None
         for a_index, lods in self.lods.items():
             visible = self._visible(a_index, vp) if vp is not None else None
             mats = self._instances_f32[a_index]
@@ -617,13 +621,36 @@ class SceneRenderer:
         self.albedo.use(0)
         if self.lods and not self._lod_selected:
             raise CanopyError("levels of detail: call SceneRenderer.select_lod(camera, height_px=...) before the frame")
-        self.shadow.render(self.draw_calls(shadow=True), self.world_points, self.scene.sun.unit_direction(),
+        self.shadow.render(self.draw_calls(shadow=True), self.world_points, np.asarray(self.lighting()["sun_dir"]),
                            alpha_cutoff=self.options.alpha_cutoff)
+
+    def lighting(self) -> dict:
+        """The sun and sky terms every pass uses, computed when the scene's sun or sky changed (the
+        viewer edits them live) and kept otherwise: ``sun_dir`` (unit, towards the sun),
+        ``sun_irradiance`` (W m^-2 RGB, :meth:`scenes.scene.Scene.sun_irradiance`) and ``sky_ambient``
+        (:meth:`scenes.scene.Scene.sky_ambient`, a hemisphere quadrature for Preetham skies)."""
+        key = (repr(self.scene.sun), repr(self.scene.sky), bool(self.options.sky))
+        if key != self._lighting_key:
+            model, L = self.scene.sky_ambient()
+            self._lighting = {"sun_dir": tuple(float(x) for x in self.scene.sun.unit_direction()),
+                              "sun_irradiance": tuple(float(x) for x in self.scene.sun_irradiance()),
+                              "sky_ambient": (model, tuple(float(x) for x in L) if self.options.sky else (0.0, 0.0, 0.0))}
+            self._lighting_key = key
+        return self._lighting
+
+    def view_projection(self, camera) -> tuple[np.ndarray, float, float]:
+        """``(view_proj 4x4, near, far)`` of ``camera`` over the scene's bounds, computed once per camera."""
+        key = (tuple(camera.position), tuple(camera.target), tuple(camera.up), camera.fov_y_deg, camera.width,
+               camera.height)
+        if key != self._vp_key:
+            near, far = self.near_far(camera)
+            self._vp = (view_projection(camera, near=near, far=far), near, far)
+            self._vp_key = key
+        return self._vp
 
     def sky_ambient(self) -> tuple[int, tuple[float, float, float]]:
         """The ambient sky uniforms of ``lib/sky.glsl`` (zero when the sky is switched off)."""
-        model, L = self.scene.sky_ambient()
-        return model, (tuple(float(x) for x in L) if self.options.sky else (0.0, 0.0, 0.0))
+        return self.lighting()["sky_ambient"]
 
     def background(self) -> tuple[float, float, float]:
         """The clear colour: the constant sky, else black (other skies are drawn or composited)."""
@@ -651,8 +678,7 @@ class SceneRenderer:
         import moderngl
 
         scene, options = self.scene, self.options
-        near, far = self.near_far(camera)
-        vp = view_projection(camera, near=near, far=far)
+        vp = self.view_projection(camera)[0]
         if window is not None:
             x0, y0, x1, y1 = window
             crop = np.eye(4)
@@ -660,9 +686,10 @@ class SceneRenderer:
             crop[1, 1], crop[1, 3] = 2.0 / (y1 - y0), -(y1 + y0) / (y1 - y0)
             vp = crop @ vp
         view_proj = vp.T.astype(np.float32).tobytes()
-        model, L = self.sky_ambient()
-        uniforms = {"u_camera_pos": tuple(camera.position), "u_sun_dir": tuple(scene.sun.unit_direction()),
-                    "u_sun_irradiance": tuple(float(x) for x in scene.sun_irradiance()), "u_sky_model": model,
+        light = self.lighting()
+        model, L = light["sky_ambient"]
+        uniforms = {"u_camera_pos": tuple(camera.position), "u_sun_dir": light["sun_dir"],
+                    "u_sun_irradiance": light["sun_irradiance"], "u_sky_model": model,
                     "u_sky_radiance": L, "u_alpha_cutoff": float(options.alpha_cutoff),
                     "u_translucency_enabled": int(bool(options.translucency)), "u_albedo": 0, "u_translucency": 1,
                     "u_bark_albedo": self.bark_reflectance, "u_parallax_scale": float(self.bark.parallax_scale),
@@ -672,10 +699,9 @@ class SceneRenderer:
             uniforms.update(self.thesis_uniforms)
         uniforms.update(self.param_uniforms())
         for prog in (self.leaf_prog, self.bark_prog):
-            prog["u_view_proj"].write(view_proj)
-            for name, value in uniforms.items():
-                if name in prog:
-                    prog[name].value = value
+            w = self._writers[prog.glo]
+            w.write("u_view_proj", view_proj)
+            w.update(uniforms)
             if "u_shadow_filter" in prog:
                 self.shadow.bind(prog)
                 if not shadows:

@@ -106,6 +106,8 @@ class ShadowPass:
                                 fragment_shader=load_glsl(_HERE / "vsm_blur.frag.glsl"))
         self.blur_vao = ctx.vertex_array(self.blur, [])
         self.light_view_proj = np.eye(4)
+        self._fit_key = None      # (sun, points, settings) of the last fit: refit only when it changes
+        self._light_bytes = None  # light_view_proj as the float32 column-major bytes the programs take
         self.bias = (0.0, 0.0)
         self._resources = [self.program, self.depth, self.moments, self.moments_tmp, self.fbo, self.fbo_depth, self.fbo_tmp,
                            self.fbo_blur, self.blur, self.blur_vao]
@@ -118,11 +120,15 @@ class ShadowPass:
         s = self.settings
         if s.filter == "off":
             return
-        self.light_view_proj, width_m, depth_m = fit_sun_projection(points, sun_dir)
-        texel_m = width_m / s.size
-        self.bias = (s.bias_constant * texel_m / depth_m, s.bias_slope * texel_m / depth_m)
+        key = (tuple(float(x) for x in sun_dir), id(points), points.shape, s.size, s.bias_constant, s.bias_slope)
+        if key != self._fit_key:   # the fit changes only with the sun (or the settings)
+            self.light_view_proj, width_m, depth_m = fit_sun_projection(points, sun_dir)
+            texel_m = width_m / s.size
+            self.bias = (s.bias_constant * texel_m / depth_m, s.bias_slope * texel_m / depth_m)
+            self._light_bytes = self.light_view_proj.T.astype(np.float32).tobytes()
+            self._fit_key = key
         prog = self.program
-        prog["u_view_proj"].write(self.light_view_proj.T.astype(np.float32).tobytes())
+        prog["u_view_proj"].write(self._light_bytes)
         if "u_alpha_cutoff" in prog:
             prog["u_alpha_cutoff"].value = float(alpha_cutoff)
         if "u_albedo" in prog:
@@ -150,7 +156,8 @@ class ShadowPass:
         program["u_shadow_filter"].value = SHADOW_FILTERS[s.filter]
         if s.filter == "off":
             return
-        program["u_light_view_proj"].write(self.light_view_proj.T.astype(np.float32).tobytes())
+        program["u_light_view_proj"].write(self._light_bytes if self._light_bytes is not None else
+                                           self.light_view_proj.T.astype(np.float32).tobytes())
         for name, value in (("u_shadow_bias_constant", self.bias[0]), ("u_shadow_bias_slope", self.bias[1])):
             if name in program:
                 program[name].value = float(value)

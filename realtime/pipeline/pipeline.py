@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 
-from realtime.camera import view_projection
 from realtime.forward import RenderOptions, SceneRenderer
 from realtime.glsl import load_glsl
 from scenes.errors import CanopyError
@@ -187,6 +186,7 @@ class Pipeline:
         self._dome_vao = None
         self._dome_key = None
         self._fs_vaos = {}
+        self._writers: dict = {}   # program glo -> its change-only realtime.uniforms.UniformWriter
         self.final_tex = self.aa_tex
 
     @property
@@ -225,19 +225,26 @@ class Pipeline:
         key = program.glo
         if key not in self._fs_vaos:
             self._fs_vaos[key] = self._keep(self.ctx.vertex_array(program, []))
+        w = self._writer(program)
         fbo.use()
         self.ctx.viewport = (0, 0, *size)
         unit = 5
         for name, value in uniforms.items():
-            if name not in program:
-                continue
-            if hasattr(value, "use"):
+            if hasattr(value, "use"):   # a texture: bound to the next unit, the sampler set to it
                 value.use(unit)
-                program[name].value = unit
+                w.set(name, unit)
                 unit += 1
             else:
-                program[name].value = value
+                w.set(name, value)
         self._fs_vaos[key].render(moderngl.TRIANGLES, vertices=3)
+
+    def _writer(self, program):
+        from realtime.uniforms import UniformWriter
+
+        w = self._writers.get(program.glo)
+        if w is None:
+            w = self._writers[program.glo] = UniformWriter(program)
+        return w
 
     def _read(self, tex, components):
         """``tex`` as an array, row 0 at the top: uint8 for 8-bit targets, float32 otherwise."""
@@ -257,11 +264,13 @@ class Pipeline:
         cam = Camera(position=camera.position, target=camera.target, up=camera.up, fov_y_deg=camera.fov_y_deg,
                      width=self.width, height=self.height)
         size = (self.width, self.height)
-        near, far = r.near_far(cam)
+        vp_matrix, near, far = r.view_projection(cam)   # once per frame, for every pass below
+        vp_bytes = vp_matrix.T.astype(np.float32).tobytes()
         forward = np.subtract(cam.target, cam.position)
         forward = forward / np.linalg.norm(forward)
         T = self._timers
-        sun_dir = self.scene.sun.unit_direction()
+        light = r.lighting()
+        sun_dir = np.asarray(light["sun_dir"])
 
         r.select_lod(cam, height_px=self.height)   # levels of detail: before animation and shadows
         with T("animation"):
@@ -282,15 +291,13 @@ class Pipeline:
             ctx.viewport = (0, 0, *size)
             self.fbo_depth.clear(SKY_DISTANCE_M, 0.0, 0.0, 0.0, depth=1.0)
             if s.depth_prepass:
-                vp = view_projection(cam, near=near, far=far).T.astype(np.float32).tobytes()
-                self.p_depth["u_view_proj"].write(vp)
-                self.p_depth["u_camera_pos"].value = tuple(cam.position)
-                self.p_depth["u_camera_forward"].value = tuple(forward)
-                self.p_depth["u_alpha_cutoff"].value = float(r.options.alpha_cutoff)
-                self.p_depth["u_albedo"].value = 0
+                w = self._writer(self.p_depth)
+                w.write("u_view_proj", vp_bytes)
+                w.update({"u_camera_pos": tuple(cam.position), "u_camera_forward": tuple(forward),
+                          "u_alpha_cutoff": float(r.options.alpha_cutoff), "u_albedo": 0})
                 r.albedo.use(0)
                 for make_vao, n, is_leaf in r.draw_calls():
-                    self.p_depth["u_alpha_test"].value = int(is_leaf)
+                    w.set("u_alpha_test", int(is_leaf))
                     make_vao(self.p_depth).render(moderngl.TRIANGLES, instances=n)
         with T("color"):
             self.fbo_hdr.use()
@@ -314,9 +321,9 @@ class Pipeline:
             ctx.depth_func = "<="
             self.fbo_hdr.depth_mask = False
             sun_solid_angle = 2 * math.pi * (1 - math.cos(math.radians(SUN_ANGULAR_RADIUS_DEG)))
-            sun_radiance = tuple(float(x) / sun_solid_angle for x in self.scene.sun_irradiance()) if s.sky else (0.0,) * 3
+            sun_radiance = tuple(x / sun_solid_angle for x in light["sun_irradiance"]) if s.sky else (0.0,) * 3
             cos_radius = math.cos(math.radians(SUN_ANGULAR_RADIUS_DEG))
-            vp = view_projection(cam, near=near, far=far)
+            vp = vp_matrix
             if self.scene.sky.model == "constant" or not s.sky:
                 sky = tuple(float(x) for x in self.scene.sky.radiance) if s.sky else (0.0, 0.0, 0.0)
                 self.p_sky["u_inv_view_proj"].write(np.linalg.inv(vp).T.astype(np.float32).tobytes())
@@ -324,13 +331,11 @@ class Pipeline:
                          u_sun_dir=tuple(sun_dir), u_sun_radiance=sun_radiance, u_sun_cos_radius=cos_radius)
             else:
                 dome = self._dome()
-                self.p_dome["u_view_proj"].write(vp.T.astype(np.float32).tobytes())
-                self.p_dome["u_camera_pos"].value = tuple(cam.position)
-                self.p_dome["u_radius"].value = float(0.5 * (near + far))
-                self.p_dome["u_sun_dir"].value = tuple(sun_dir)
-                self.p_dome["u_sun_radiance"].value = sun_radiance
-                self.p_dome["u_sun_cos_radius"].value = cos_radius
-                self.p_dome["u_scale"].value = float(self.scene.sky.scale)
+                w = self._writer(self.p_dome)
+                w.write("u_view_proj", vp_bytes)
+                w.update({"u_camera_pos": tuple(cam.position), "u_radius": float(0.5 * (near + far)),
+                          "u_sun_dir": light["sun_dir"], "u_sun_radiance": sun_radiance, "u_sun_cos_radius": cos_radius,
+                          "u_scale": float(self.scene.sky.scale)})
                 self.fbo_hdr.use()
                 ctx.viewport = (0, 0, *size)
                 dome.render(moderngl.TRIANGLES)
@@ -339,7 +344,7 @@ class Pipeline:
             ctx.disable(moderngl.DEPTH_TEST)
         q = self.mask_tex.size
         with T("shafts"):
-            sun_clip = view_projection(cam, near=near, far=far) @ np.r_[np.asarray(cam.position) + sun_dir * far, 1.0]
+            sun_clip = vp_matrix @ np.r_[np.asarray(cam.position) + sun_dir * far, 1.0]
             visible = float(sun_clip[3] > 0 and s.shafts)
             sun_uv = tuple((sun_clip[:2] / sun_clip[3] * 0.5 + 0.5).tolist()) if sun_clip[3] > 0 else (0.5, 0.5)
             if s.shafts:
@@ -373,7 +378,7 @@ class Pipeline:
             else:
                 self.fbo_bloom_a.clear(0.0, 0.0, 0.0, 0.0)
         with T("tonemap"):
-            sun_colour = np.asarray(self.scene.sun_irradiance(), dtype=np.float64)
+            sun_colour = np.asarray(light["sun_irradiance"], dtype=np.float64)
             sun_colour = sun_colour / max(float(sun_colour.max()), 1e-9) * s.shaft_strength
             key = s.key if s.tonemap else 1.0
             self._fs(self.p_tonemap, self.fbo_ldr, size, u_hdr=self.hdr_tex, u_bloom=self.bloom_a,
