@@ -702,10 +702,10 @@ class SceneRenderer:
             w = self._writers[prog.glo]
             w.write("u_view_proj", view_proj)
             w.update(uniforms)
-            if "u_shadow_filter" in prog:
-                self.shadow.bind(prog)
+            if w.has("u_shadow_filter"):
+                self.shadow.bind(prog, writer=w)
                 if not shadows:
-                    prog["u_shadow_filter"].value = 0
+                    w.set("u_shadow_filter", 0)
         self.albedo.use(0)
         self.translucency.use(1)
         for unit, tex in self.thesis_textures.items():

@@ -108,6 +108,7 @@ class ShadowPass:
         self.light_view_proj = np.eye(4)
         self._fit_key = None      # (sun, points, settings) of the last fit: refit only when it changes
         self._light_bytes = None  # light_view_proj as the float32 column-major bytes the programs take
+        self._writer = None       # the depth program's realtime.uniforms.UniformWriter
         self.bias = (0.0, 0.0)
         self._resources = [self.program, self.depth, self.moments, self.moments_tmp, self.fbo, self.fbo_depth, self.fbo_tmp,
                            self.fbo_blur, self.blur, self.blur_vao]
@@ -127,19 +128,19 @@ class ShadowPass:
             self.bias = (s.bias_constant * texel_m / depth_m, s.bias_slope * texel_m / depth_m)
             self._light_bytes = self.light_view_proj.T.astype(np.float32).tobytes()
             self._fit_key = key
-        prog = self.program
-        prog["u_view_proj"].write(self._light_bytes)
-        if "u_alpha_cutoff" in prog:
-            prog["u_alpha_cutoff"].value = float(alpha_cutoff)
-        if "u_albedo" in prog:
-            prog["u_albedo"].value = 0
+        from realtime.uniforms import UniformWriter
+
+        if self._writer is None:
+            self._writer = UniformWriter(self.program)
+        w, prog = self._writer, self.program
+        w.write("u_view_proj", self._light_bytes)
+        w.update({"u_alpha_cutoff": float(alpha_cutoff), "u_albedo": 0})
         target = self.fbo if s.filter == "vsm" else self.fbo_depth
         target.use()
         self.ctx.viewport = (0, 0, s.size, s.size)
         target.clear(1.0, 1.0, 0.0, 0.0, depth=1.0)
         for make_vao, instances, is_leaf in draws:
-            if "u_alpha_test" in prog:
-                prog["u_alpha_test"].value = int(is_leaf)
+            w.set("u_alpha_test", int(is_leaf))
             make_vao(prog).render(moderngl.TRIANGLES, instances=instances)
         if s.filter == "vsm":
             self.blur["u_source"].value = 4
@@ -150,22 +151,21 @@ class ShadowPass:
                 self.blur["u_direction"].value = direction
                 self.blur_vao.render(moderngl.TRIANGLES, vertices=3)
 
-    def bind(self, program, *, depth_unit: int = 2, moments_unit: int = 3) -> None:
-        """Set the lookup uniforms of ``lib/shadow.glsl`` on ``program`` and bind the textures."""
+    def bind(self, program, *, depth_unit: int = 2, moments_unit: int = 3, writer=None) -> None:
+        """Set the lookup uniforms of ``lib/shadow.glsl`` on ``program`` and bind the textures;
+        ``writer``: the program's :class:`realtime.uniforms.UniformWriter` (writes only changes)."""
+        from realtime.uniforms import UniformWriter
+
+        w = writer if writer is not None else UniformWriter(program)
         s = self.settings
-        program["u_shadow_filter"].value = SHADOW_FILTERS[s.filter]
+        w.set("u_shadow_filter", SHADOW_FILTERS[s.filter])
         if s.filter == "off":
             return
-        program["u_light_view_proj"].write(self._light_bytes if self._light_bytes is not None else
-                                           self.light_view_proj.T.astype(np.float32).tobytes())
-        for name, value in (("u_shadow_bias_constant", self.bias[0]), ("u_shadow_bias_slope", self.bias[1])):
-            if name in program:
-                program[name].value = float(value)
-        if "u_shadow_radius" in program:
-            program["u_shadow_radius"].value = float(s.poisson_radius)
-        for name, unit in (("u_shadow_map", depth_unit), ("u_shadow_moments", moments_unit)):
-            if name in program:
-                program[name].value = unit
+        w.write("u_light_view_proj", self._light_bytes if self._light_bytes is not None else
+                self.light_view_proj.T.astype(np.float32).tobytes())
+        w.update({"u_shadow_bias_constant": float(self.bias[0]), "u_shadow_bias_slope": float(self.bias[1]),
+                  "u_shadow_radius": float(s.poisson_radius), "u_shadow_map": depth_unit,
+                  "u_shadow_moments": moments_unit})
         self.depth.use(depth_unit)
         self.moments.use(moments_unit)
 

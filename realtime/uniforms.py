@@ -30,6 +30,10 @@ class UniformWriter:
             m = self._members[name] = self.program[name] if name in self.program else None
         return m
 
+    def has(self, name: str) -> bool:
+        """Whether the program has the uniform (looked up once)."""
+        return self._member(name) is not None
+
     def set(self, name: str, value) -> None:
         """``program[name].value = value`` unless it already holds ``value`` (or has no such uniform)."""
         if self._last.get(name, _MISSING) == value:

@@ -54,9 +54,14 @@ def upload_textures(ctx, data: AnimationData, motion: MotionTextures) -> dict:
     return out
 
 
-def set_uniforms(program, params: AnimationParams, motion: MotionTextures) -> None:
+def set_uniforms(program, params: AnimationParams, motion: MotionTextures, *, writer=None) -> None:
     """Write the animation uniforms (and sampler units) into ``program``; missing ones are skipped
-    (the GLSL compiler drops unused uniforms)."""
+    (the GLSL compiler drops unused uniforms). ``writer``: a :class:`realtime.uniforms.UniformWriter`
+    of ``program`` that writes only what changed since the last frame (the renderer's hot path)."""
+    if writer is not None:
+        writer.update(params.uniforms(motion))
+        writer.update(TEXTURE_UNITS)
+        return
     for name, value in params.uniforms(motion).items():
         if name in program:
             program[name].value = value

@@ -58,6 +58,7 @@ class TreeAnimation:
         self.set_params(params)
         self.textures = upload_textures(ctx, self.data, self.motion)
         self._feedback: FeedbackAnimator | None = None
+        self._writers: dict = {}   # program glo -> realtime.uniforms.UniformWriter
 
     def set_params(self, params: AnimationParams | None) -> None:
         """Use ``params`` (wind, amplitudes, ...); per-level frequencies and the leaf size left at the
@@ -80,10 +81,15 @@ class TreeAnimation:
         return np.hstack([tangents, branch.astype(np.float32)[:, None], weights]).astype(np.float32)
 
     def bind(self, program, *, leaves: bool, time: float) -> None:
-        """Uniforms and samplers of ``animate.glsl`` on ``program`` for a frame at ``time`` (s)."""
-        set_uniforms(program, self.params.at(time), self.motion)
-        if "u_leaf_pass" in program:
-            program["u_leaf_pass"].value = int(leaves)
+        """Uniforms and samplers of ``animate.glsl`` on ``program`` for a frame at ``time`` (s); only
+        the uniforms that changed since the last bind are written."""
+        from realtime.uniforms import UniformWriter
+
+        writer = self._writers.get(program.glo)
+        if writer is None:
+            writer = self._writers[program.glo] = UniformWriter(program)
+        set_uniforms(program, self.params.at(time), self.motion, writer=writer)
+        writer.set("u_leaf_pass", int(leaves))
         for name, unit in TEXTURE_UNITS.items():
             self.textures[name].use(location=unit)
 
