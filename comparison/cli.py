@@ -187,7 +187,7 @@ def check(goldens: Path = typer.Option(..., help="folder of goldens (NAME.exr + 
 @app.command()
 def bench(tree: str = typer.Option("tree-dense", help="the tree every configuration draws"),
           experiment: list[str] = typer.Option(None, "--experiment", "-e",
-                                               help="targets, shading, animation, trees, shadow, resolution, camera "
+                                               help="targets, shading, animation, trees, shadow, resolution, camera, lod "
                                                     "(repeatable; default all); 'floor' adds the floor to each"),
           frames: int = typer.Option(60, help="timed frames per configuration (and per way of timing)"),
           warmup: int = typer.Option(10, help="untimed frames first"),
@@ -226,7 +226,8 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
         shading_params = load_params(params)
     floor = FLOOR in chosen
     experiments = tuple(e for e in chosen if e != FLOOR) or EXPERIMENTS
-    configs = [c for c in bench_configs(experiments=experiments, tree_counts=tuple(n for n in (1, 4, 16, 100) if n <= max_trees))
+    configs = [c for c in bench_configs(experiments=experiments, tree_counts=tuple(n for n in (1, 4, 16, 100) if n <= max_trees),
+                                        lod_tree_counts=tuple(n for n in (100, 1000) if n <= max_trees) or (max_trees,))
                if c.trees <= max_trees]
     if size:
         try:

@@ -26,7 +26,9 @@ Experiments (thesis Table 6.1, Figs. 6.10-6.13):
 * ``trees``: 1, 4, 16 and 100 instanced trees (a grove of tree-dense);
 * ``shadow``: shadow maps of 1024, 2048 and 4096 texels;
 * ``resolution``: 1024x768 and 1920x1080;
-* ``camera``: the camera moving from far to inside the crown (Fig. 6.10).
+* ``camera``: the camera moving from far to inside the crown (Fig. 6.10);
+* ``lod``: groves of 100 and 1,000 animated trees at 1920x1080 from a walker's camera, with levels of
+  detail (:mod:`realtime.lod`) and without.
 
 ``floor`` is not an experiment of its own: it adds the floor to the others.
 
@@ -55,7 +57,7 @@ __all__ = ["BenchConfig", "BenchResult", "Timing", "EXPERIMENTS", "FLOOR", "benc
 
 #: thesis Table 6.1 (GeForce 8800 GTX, 1024x768, one tree): frame times in ms
 THESIS_TABLE_6_1 = {"static, full shading": "6.67-14.3 ms (70-150 FPS)", "4 trees": "16.67 ms (60 FPS)"}
-EXPERIMENTS = ("targets", "shading", "animation", "trees", "shadow", "resolution", "camera")
+EXPERIMENTS = ("targets", "shading", "animation", "trees", "shadow", "resolution", "camera", "lod")
 #: what ``-e`` takes besides the experiments
 FLOOR = "floor"
 
@@ -157,7 +159,7 @@ def time_frames(render, finish, *, frames: int, warmup: int, flush_every: int = 
 
 
 def bench_configs(*, experiments=EXPERIMENTS, tree_counts=(1, 4, 16, 100), resolutions=((1024, 768), (1920, 1080)),
-                  shadow_sizes=(1024, 2048, 4096), camera_steps: int = 5) -> list[BenchConfig]:
+                  shadow_sizes=(1024, 2048, 4096), camera_steps: int = 5, lod_tree_counts=(100, 1000)) -> list[BenchConfig]:
     out: list[BenchConfig] = []
     for e in experiments:
         if e == "shading":
@@ -175,6 +177,9 @@ def bench_configs(*, experiments=EXPERIMENTS, tree_counts=(1, 4, 16, 100), resol
             out += [BenchConfig(e, f"shadow {n}", shadow_size=n) for n in shadow_sizes]
         elif e == "resolution":
             out += [BenchConfig(e, f"{w}x{h}", width=w, height=h) for w, h in resolutions]
+        elif e == "lod":
+            out += [BenchConfig(e, f"{n} trees{' LOD' if lod else ''}", trees=n, width=1920, height=1080, animated=True,
+                                camera="ground", lod=lod) for n in lod_tree_counts for lod in (True, False)]
         elif e == "camera":
             out += [BenchConfig(e, f"camera {t:.2f}", camera_t=t) for t in np.linspace(0.0, 1.0, camera_steps)]
         else:
