@@ -137,6 +137,22 @@ calls lit and the other shadowed. Threshold: {e(json.dumps(vis['thresholds']))}.
 constant-ambient baseline E_sky(n) against path-traced probes (sun off). Threshold: the AO's median
 relative error below the baseline's. Failures: {e('; '.join(aop['failures']) or 'none')}.</p>
 <table><tr><th>metric</th><th>value</th></tr>{rows}</table>{figs}</div>""")
+    lod = data.get("lod")
+    if lod:
+        status = "<span class=pass>pass</span>" if lod["passed"] else "<span class=fail>FAIL</span>"
+        rows = "".join(f"<tr><td>L{r['level']}</td><td class=num>{r['size_px']:.1f}</td><td class=num>{r['distance_m']:.1f}</td>"
+                       f"<td class=num>{_fmt(r['relmse_vs_full'])}</td><td class=num>{_fmt(r['flip_vs_full'])}</td>"
+                       f"<td class=num>{_fmt(r['flip_vs_reference'])}</td><td class=num>{_fmt(r['full_flip_vs_reference'])}</td></tr>"
+                       for r in lod["levels"])
+        pop = lod["popping"]
+        parts.append(f"""<div class=exp id=lod><h2>levels of detail — {status}</h2>
+<p>{e(lod['tree'])}: each level at its switching distance on a {lod['display_height']}-pixel-high display,
+against the full-detail real-time image and the path-traced full tree; popping along a receding camera path
+of {pop['frames']} frames: largest frame-to-frame FLIP {pop['max_step_flip_lod']:.4f} with levels,
+{pop['max_step_flip_full']:.4f} without; largest step-by-step excess {pop['max_step_excess']:.4f}.
+Failures: {e('; '.join(lod['failures']) or 'none')}.</p>
+<table><tr><th>level</th><th>tree px</th><th>distance m</th><th>relMSE vs full</th><th>FLIP vs full</th>
+<th>FLIP vs reference</th><th>full detail's FLIP vs reference</th></tr>{rows}</table></div>""")
     leaf = data.get("leaf")
     if leaf:
         parts.append(_leaf_html(leaf))

@@ -9,7 +9,8 @@ one to start your own. A suite file::
     name = "my-trees"
     description = "Our oak against the path tracer."
     alpha = 0.01                        # family-wise level of the noise-aware test
-    sections = ["animation"]            # optional report sections: animation, visibility, ao_probes
+    sections = ["animation"]            # optional report sections: animation, visibility, ao_probes, lod
+    lod_study = "quick"                 # optional: the lod section's settings (comparison.lod_report.LOD_STUDIES)
     leaf_study = "quick"                # optional: the leaf study (comparison.leaf_study.STUDIES)
 
     [thresholds.trees]                  # named threshold sets; each metric takes min and/or max
@@ -55,8 +56,8 @@ __all__ = ["FORMAT_VERSION", "SECTIONS", "load_suite", "suite_from_toml", "suite
 
 FORMAT_VERSION = 1
 #: optional report sections a suite may switch on (Suite attributes)
-SECTIONS = ("animation", "visibility", "ao_probes")
-_SUITE_KEYS = {"name", "description", "alpha", "sections", "leaf_study"}
+SECTIONS = ("animation", "visibility", "ao_probes", "lod")
+_SUITE_KEYS = {"name", "description", "alpha", "sections", "leaf_study", "lod_study"}
 _EXPERIMENT_INTS = {"spp": 2, "passes": 2, "width": 1, "height": 1, "supersample": 1, "seed": 0}
 _EXPERIMENT_KEYS = {"name", "scene", "camera", "description", "thresholds", "render", "reference", "params",
                     *_EXPERIMENT_INTS}
@@ -335,7 +336,7 @@ def suite_from_toml(text: str, *, path: str = "suite.toml", base_dir: str | Path
                                                f"{FORMAT_VERSION})")
     head = _table(data.get("suite", {}), where, ("suite",))
     _unknown(head, _SUITE_KEYS, where, ("suite",))
-    for name in ("name", "description", "leaf_study"):
+    for name in ("name", "description", "leaf_study", "lod_study"):
         if name in head and not isinstance(head[name], str):
             raise where.error(("suite", name), f"expected a string, got {head[name]!r}")
     sections = head.get("sections", [])
@@ -350,6 +351,12 @@ def suite_from_toml(text: str, *, path: str = "suite.toml", base_dir: str | Path
         if head["leaf_study"] not in STUDIES:
             raise where.error(("suite", "leaf_study"), f"unknown leaf study '{head['leaf_study']}'; studies: "
                                                         f"{', '.join(sorted(STUDIES))}")
+    if "lod_study" in head:
+        from comparison.lod_report import LOD_STUDIES
+
+        if head["lod_study"] not in LOD_STUDIES:
+            raise where.error(("suite", "lod_study"), f"unknown lod study '{head['lod_study']}'; studies: "
+                                                       f"{', '.join(sorted(LOD_STUDIES))}")
     alpha = _alpha(head["alpha"], where, ("suite", "alpha")) if "alpha" in head else 0.01
     sets_raw = _table(data.get("thresholds", {}), where, ("thresholds",))
     sets = {name: _thresholds(th, where, ("thresholds", name)) for name, th in sets_raw.items()}
@@ -365,7 +372,8 @@ def suite_from_toml(text: str, *, path: str = "suite.toml", base_dir: str | Path
         raise where.error(("experiments",), "the suite has no [[experiments]] (and no leaf_study)")
     golden = _golden(data["golden"], where) if "golden" in data else None
     return Suite(name=head.get("name", Path(path).stem), description=head.get("description", ""),
-                 experiments=experiments, leaf_study=head.get("leaf_study"), alpha=alpha, golden=golden,
+                 experiments=experiments, leaf_study=head.get("leaf_study"), lod_study=head.get("lod_study"),
+                 alpha=alpha, golden=golden,
                  path=str(path), **{s: s in sections for s in SECTIONS})
 
 
@@ -426,6 +434,8 @@ def suite_to_toml(suite: Suite) -> str:
         out.append(f"sections = {_toml_value(sections)}")
     if suite.leaf_study:
         out.append(f"leaf_study = {_toml_value(suite.leaf_study)}")
+    if suite.lod_study:
+        out.append(f"lod_study = {_toml_value(suite.lod_study)}")
     sets: dict[tuple, str] = {}
     for e in suite.experiments:
         if e.thresholds not in sets:

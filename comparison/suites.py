@@ -102,6 +102,10 @@ class Suite:
     visibility: bool = False
     #: include the AO-against-probes section (comparison.ao_probe)
     ao_probes: bool = False
+    #: include the levels-of-detail section (comparison.lod_report); ``lod_study``: its settings
+    #: (comparison.lod_report.LOD_STUDIES key; None: "quick")
+    lod: bool = False
+    lod_study: str | None = None
     #: the leaf experiment's settings (comparison.leaf_study.STUDIES key), or None
     leaf_study: str | None = None
     #: family-wise level of the noise-aware test (comparison.metrics.noise), Mitsuba's 0.01 by default

@@ -66,10 +66,11 @@ class SuiteResult:
     visibility: dict | None = None
     ao_probes: dict | None = None
     leaf: dict | None = None
+    lod: dict | None = None
 
     @property
     def passed(self) -> bool:
-        sections = [s for s in (self.animation, self.visibility, self.ao_probes, self.leaf) if s is not None]
+        sections = [s for s in (self.animation, self.visibility, self.ao_probes, self.leaf, self.lod) if s is not None]
         return all(e.passed for e in self.experiments) and all(s["passed"] for s in sections)
 
     def to_json(self) -> dict:
@@ -95,6 +96,7 @@ class SuiteResult:
             **({"visibility": self.visibility} if self.visibility is not None else {}),
             **({"ao_probes": self.ao_probes} if self.ao_probes is not None else {}),
             **({"leaf": self.leaf} if self.leaf is not None else {}),
+            **({"lod": self.lod} if self.lod is not None else {}),
         }
 
 
@@ -431,6 +433,14 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
             result.ao_probes = ao_probe_section(out_dir)
         result.ao_probes["metrics"] = {k: _json_float(v) for k, v in result.ao_probes["metrics"].items()}
         result.timings_s["ao_probes"] = time.perf_counter() - t0
+    if suite.lod and not only:
+        from comparison.lod_report import LOD_THRESHOLDS, lod_section
+
+        study = suite.lod_study or "quick"
+        with console.status(f"levels of detail ({study}): each level at its switching distance, popping along a path"):
+            result.lod = lod_section(out_dir, study=study, thresholds=LOD_THRESHOLDS[study])
+        result.lod["metrics"] = {k: _json_float(v) for k, v in result.lod["metrics"].items()}
+        result.timings_s["lod"] = result.lod["seconds"]
     result.timings_s["total"] = time.perf_counter() - t_start
     if not result.experiments and result.leaf is None:
         raise CanopyError(f"suite '{suite.name}' has no experiments")
