@@ -167,6 +167,7 @@ BAD_OPTIONS = [
     (["bench", "--size", "0x10", "--out", "b.json"], "--size"),
     (["bench", "--size", "wide", "--out", "b.json"], "--size"),
     (["bench", "-e", "nope", "--out", "b.json"], "unknown experiment"),
+    (["bench", "--flush-every", "0", "--out", "b.json"], "--flush-every"),
     (["bench", "--tree", "no-such-tree", "--out", "b.json"], "no-such-tree"),
     (["view", "leaf", "--width", "0"], "--width"),
     (["view", "leaf", "--height", "-1"], "--height"),

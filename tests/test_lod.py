@@ -189,3 +189,20 @@ def test_asset_lods_dither_masks_are_complementary():
     shadow = lods.shadow()
     assert sum(len(s) for s in shadow) == n and len(shadow[0]) == 0   # the shadow pass is one level coarser
     assert [lvl.triangles for lvl in lods.levels] == sorted((lvl.triangles for lvl in lods.levels), reverse=True)
+
+
+@pytest.mark.parametrize("kw, needle", [
+    (dict(switch_px=(100.0, 200.0, 10.0)), "decreasing"),
+    (dict(switch_px=(100.0, 40.0)), "switch sizes"),
+    (dict(levels=(LodSpec(0.5, 3), LodSpec(0.2, 2))), "full tree"),
+    (dict(shadow_offset=7), "shadow_offset"),
+    (dict(hysteresis=0.3, band=0.2), "hysteresis"),
+    (dict(switch_px=(100.0, 90.0, 10.0)), "overlap"),
+])
+def test_bad_lod_settings_are_one_line_errors(kw, needle):
+    from realtime.forward import RenderOptions
+    from realtime.lod import LodSettings
+
+    with pytest.raises(CanopyError, match=needle) as err:
+        RenderOptions(lod=LodSettings(**kw)).validate()
+    assert "\n" not in str(err.value)
