@@ -18,7 +18,10 @@ is done (a later failure or the time budget does not lose the earlier ones):
    flight, no timers), top 25 by cumulative time.
 4. ``feedback.json`` (+ ``feedback.txt``): the transform-feedback variants
    (``realtime.animation.feedback_variants``) on tree-dense.
-5. ``summary.txt``: each target against its number and its floor.
+5. ``animation-modes.json`` (+ ``.txt``): static, "feedback" and "per-pass" animation, one tree at
+   1024x768 and 100 trees at 1920x1080, throughput and GPU passes (the default mode is whichever is
+   faster, as measured).
+6. ``summary.txt``: each target against its number and its floor.
 
 ``--smoke`` runs everything tiny (tree-dense-ci, small images, a few frames) to prove the script
 end to end on a CPU machine; its numbers mean nothing.
@@ -214,6 +217,46 @@ def run_feedback(out: Path, *, tree: str, frames: int, warmup: int) -> None:
     write_text(out / "feedback.txt", "\n".join(lines))
 
 
+def run_animation_modes(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, budget_s: float) -> None:
+    from realtime.bench import BenchConfig, run_bench
+
+    sizes = [(1, 96, 64), (4, 128, 72)] if smoke else [(1, 1024, 768), (100, 1920, 1080)]
+    configs = [BenchConfig("animation", f"{n} trees {label}", trees=n, width=w, height=h, animated=animated,
+                           animation_mode=mode, shadow_size=1024 if smoke else 2048)
+               for n, w, h in sizes
+               for label, animated, mode in (("static", False, "feedback"), ("feedback", True, "feedback"),
+                                             ("per-pass", True, "per-pass"))]
+    results, meta = [], {}
+    for cfg in configs:
+        if time.perf_counter() - T0 > budget_s:
+            log(f"time budget spent: {cfg.name} skipped")
+            results.append({"name": cfg.name, "skipped": "time budget"})
+            continue
+        log(f"animation mode: {cfg.name}")
+        try:
+            report = run_bench(tree=tree, configs=[cfg], frames=frames, warmup=warmup, timers=True)
+        except Exception as exc:   # noqa: BLE001
+            log(f"  FAILED: {type(exc).__name__}: {exc}")
+            results.append({"name": cfg.name, "skipped": f"{type(exc).__name__}: {exc}"})
+            continue
+        meta = {k: v for k, v in report.items() if k != "results"}
+        r = report["results"][0]
+        results.append(r)
+        log(f"  throughput {r['throughput_ms']:.2f} ms, GPU animation pass {r['gpu_ms'].get('animation', 0.0):.3f} ms")
+        write_json(out / "animation-modes.json", {**meta, "results": results})
+    lines = [f"{'configuration':24s} {'thru ms':>8s} {'lat ms':>8s} {'CPU ms':>7s} {'GPU ms':>8s} {'anim':>7s} "
+             f"{'shadow':>7s} {'depth':>7s} {'color':>7s}"]
+    for r in results:
+        if r.get("skipped"):
+            lines.append(f"{r['name']:24s} skipped: {r['skipped']}")
+            continue
+        g = r["gpu_ms"]
+        lines.append(f"{r['name']:24s} {r['throughput_ms']:8.2f} {r['latency_ms']:8.2f} {r['cpu_ms']:7.2f} "
+                     f"{r['gpu_total_ms'] or 0.0:8.2f} {g.get('animation', 0):7.3f} {g.get('shadow', 0):7.3f} "
+                     f"{g.get('depth', 0):7.3f} {g.get('color', 0):7.3f}")
+    write_text(out / "animation-modes.txt", "\n".join(lines))
+
+
 def summary(out: Path, env: dict, results: list[dict]) -> None:
     lines = [f"GL: {env.get('gl_renderer')} | {env.get('gl_version')} | {env.get('gl_vendor')}", ""]
     for r in results:
@@ -264,12 +307,14 @@ def main(argv=None) -> int:
               ("profile-1000-trees", lambda: profile_render(out, "1000-trees", tree=tree, trees=9 if smoke else 1000,
                                                             size=(128, 72) if smoke else (1920, 1080), lod=True,
                                                             renders=4 if smoke else 40, animated=animated)),
-              ("feedback", lambda: run_feedback(out, tree=tree, frames=4 if smoke else 60, warmup=1 if smoke else 10))]
+              ("feedback", lambda: run_feedback(out, tree=tree, frames=4 if smoke else 60, warmup=1 if smoke else 10)),
+              ("animation-modes", lambda: run_animation_modes(out, tree=tree, smoke=smoke, frames=2 if smoke else 40,
+                                                              warmup=1 if smoke else 8, budget_s=args.budget_s))]
     for name, stage in stages:
         if time.perf_counter() - T0 > args.budget_s:
             log(f"time budget spent: {name} skipped")
             continue
-        if name == "feedback" and not animated:
+        if name in ("feedback", "animation-modes") and not animated:
             log("feedback skipped: no animation")
             continue
         try:

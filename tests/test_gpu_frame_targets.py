@@ -17,7 +17,7 @@ def test_gpu_frame_targets_smoke(tmp_path):
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     out = tmp_path / "out"
     for name in ("environment.json", "targets.json", "targets.txt", "profile-1-tree.txt", "profile-1000-trees.txt",
-                 "feedback.json", "feedback.txt", "summary.txt"):
+                 "feedback.json", "feedback.txt", "animation-modes.json", "animation-modes.txt", "summary.txt"):
         assert (out / name).is_file(), name
     targets = json.loads((out / "targets.json").read_text())
     assert [r["name"] for r in targets["results"]] == ["thesis reference (1 tree)", "100 trees", "1,000 trees with LOD"]

@@ -73,7 +73,6 @@ import os
 from pathlib import Path
 
 import numpy as np
-import scipy.fft as sfft
 
 from scenes.errors import CanopyError
 from scenes.imageio import read_exr_channels, write_exr
@@ -222,6 +221,8 @@ def _transport(textures: LeafTextureSet, material, dirs: np.ndarray, P: np.ndarr
                cutoff_mm, size_mm, side: str, height, horizon_azimuths: int, horizon_distance_mm: float,
                levels, progress: bool, what: str) -> np.ndarray:
     """``sum_k P[j, k] L_k`` per texel for the sun directions ``dirs`` (n, 3): float32 (H, W, C, rows)."""
+    import scipy.fft as sfft   # here, not at import: the renderer runs without scipy (the GPU machine)
+
     m = as_leaf_material(material, what="HL2 bake: material")
     if mode not in ("510nm", "rgb"):
         raise CanopyError(f"{what}: mode '{mode}' is unknown; use '510nm' or 'rgb'")
