@@ -46,6 +46,8 @@ T0 = time.perf_counter()
 
 #: the issue's targets (throughput, ms): one tree also passes within 1.5 x of its floor
 TARGETS = {"thesis reference (1 tree)": 1.0, "100 trees": 8.0, "1,000 trees with LOD": 16.7}
+#: the GL strings and settings of the last bench report (targets.json carries them)
+_REPORT_META: dict = {}
 
 
 def log(msg: str) -> None:
@@ -125,16 +127,18 @@ def table(results: list[dict]) -> str:
 
 
 def run_targets(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, budget_s: float, note: str,
-                animated: bool) -> list[dict]:
+                animated: bool, without_lod: bool = False, results: list[dict] | None = None) -> list[dict]:
+    """The three targets (or, with ``without_lod``, the 1,000 trees at full detail, appended to
+    ``results``), written to targets.json / targets.txt after each configuration."""
     from realtime.bench import run_bench
 
-    results, report = [], None
+    results, report = (results if results is not None else []), None
     configs = target_configs(smoke, animated)
     # the biggest case with fewer frames: it is the slowest by far
     per_config_frames = [frames, frames, max(2, frames // 3)]
-    if not smoke:
-        configs.append(replace(configs[2], name="1,000 trees without LOD", lod=False))
-        per_config_frames.append(max(2, frames // 6))
+    if without_lod:   # about 0.5 s a frame on an H100 (64 M triangles a pass): last, and few frames
+        configs, per_config_frames = [replace(configs[2], name="1,000 trees without LOD", lod=False)], \
+            [max(2, frames // 6)]
     for cfg, n in zip(configs, per_config_frames):
         if time.perf_counter() - T0 > budget_s:
             log(f"time budget spent: {cfg.name} skipped")
@@ -153,8 +157,9 @@ def run_targets(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, 
             log(f"  FAILED: {type(exc).__name__}: {exc}")
             results.append({"name": cfg.name, "skipped": f"{type(exc).__name__}: {exc}",
                             "traceback": traceback.format_exc()})
-        meta = {k: v for k, v in (report or {}).items() if k != "results"}
-        write_json(out / "targets.json", {**meta, "targets_ms": TARGETS, "results": results})
+        if report is not None:
+            _REPORT_META.update({k: v for k, v in report.items() if k != "results"})
+        write_json(out / "targets.json", {**_REPORT_META, "targets_ms": TARGETS, "results": results})
     write_text(out / "targets.txt", table(results))
     return results
 
@@ -322,6 +327,12 @@ def main(argv=None) -> int:
         except Exception as exc:   # noqa: BLE001 - keep going
             log(f"{name} FAILED: {type(exc).__name__}: {exc}")
             write_text(out / f"{name}-error.txt", traceback.format_exc())
+    if not smoke:
+        if time.perf_counter() - T0 > args.budget_s:
+            log("time budget spent: 1,000 trees without LOD skipped")
+        else:
+            run_targets(out, tree=tree, smoke=smoke, frames=frames, warmup=warmup, budget_s=args.budget_s, note=note,
+                        animated=animated, without_lod=True, results=results)
     summary(out, env, results)
     log("done")
     return 0
