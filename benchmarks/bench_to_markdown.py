@@ -25,7 +25,7 @@ def table(report: dict) -> str:
              "",
              "| experiment | configuration | trees | size | throughput ms | FPS | latency ms | CPU ms (render) | floor ms | x floor | GPU total ms | "
              + " | ".join(PASS_COLUMNS) + " |",
-             "|" + "---|" * (12 + len(PASS_COLUMNS))]
+             "|" + "---|" * (11 + len(PASS_COLUMNS))]
     for r in report["results"]:
         if r.get("skipped"):
             lines.append(f"| {r['experiment']} | {r['name']} | {r['trees']} | {r['width']}x{r['height']} | "
