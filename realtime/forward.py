@@ -225,6 +225,21 @@ def _texture(ctx, image: np.ndarray, *, alpha_cutoff: float | None = None, repea
     return tex
 
 
+def _leaf_means(textures: LeafTextureSet, alpha_cutoff: float) -> dict[str, tuple[float, float, float]]:
+    """Mean reflectance and transmittance of each leaf side over the texels the alpha test keeps: the
+    means the levels of detail's contrast correction pulls towards (``lib/lod_dither.glsl``)."""
+    inside = np.asarray(textures.albedo)[..., 3] >= alpha_cutoff
+    if not inside.any():
+        inside = np.ones(inside.shape, bool)
+
+    def mean(image) -> tuple[float, float, float]:
+        return tuple(float(x) for x in np.asarray(image, np.float64)[..., :3][inside].mean(axis=0))
+
+    return {"u_leaf_mean_albedo": mean(textures.albedo), "u_leaf_mean_translucency": mean(textures.translucency),
+            "u_leaf_mean_back_albedo": mean(textures.back_albedo),
+            "u_leaf_mean_back_translucency": mean(textures.back_translucency)}
+
+
 def _world_points(assets: list[TreeAsset]) -> np.ndarray:
     """Corners of every instance's world-space bounding box, (M, 3)."""
     return np.vstack([a.instance_corners().reshape(-1, 3) for a in assets])
@@ -279,6 +294,7 @@ class SceneRenderer:
         from realtime.uniforms import UniformWriter
 
         self._writers = {self.leaf_prog.glo: UniformWriter(self.leaf_prog), self.bark_prog.glo: UniformWriter(self.bark_prog)}
+        self._leaf_means = _leaf_means(textures, options.alpha_cutoff)
         self._lighting_key = None
         self._lighting: dict = {}
         self._vp_key = None
@@ -562,6 +578,13 @@ class SceneRenderer:
             fb.use_target()
             self._vaos[key].transform(a.output, mode=moderngl.POINTS, vertices=a.vertex_count)
 
+    def _lod_flatten(self, d) -> float:
+        """``1 - contrast`` of mesh ``d``'s level (:attr:`realtime.lod.LodLevel.contrast`); 0 without levels."""
+        lods = self.lods.get(d.asset_index)
+        if lods is None or d.level == 0 or not self.options.lod.contrast_correction:
+            return 0.0
+        return float(1.0 - lods.levels[d.level].contrast)
+
     def _count(self, d, *, shadow: bool) -> int:
         c = self._lod_counts.get((d.asset_index, d.level))
         return d.instance_count if c is None else c[1 if shadow else 0]
@@ -698,6 +721,7 @@ class SceneRenderer:
         if self.thesis:
             uniforms.update(self.thesis_uniforms)
         uniforms.update(self.param_uniforms())
+        uniforms.update(self._leaf_means)
         for prog in (self.leaf_prog, self.bark_prog):
             w = self._writers[prog.glo]
             w.write("u_view_proj", view_proj)
@@ -731,6 +755,8 @@ class SceneRenderer:
             count = self._count(d, shadow=False) if lod else visible.get(d.asset_index, d.instance_count)
             if count == 0:
                 continue
+            if d.is_leaf:   # the level's contrast correction (lib/lod_dither.glsl; 0 for the full leaves)
+                self._writers[prog.glo].set("u_lod_flatten", self._lod_flatten(d))
             self.vao(prog, k, culled=not lod and count < d.instance_count).render(moderngl.TRIANGLES, instances=count)
         self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data)
                                    if a not in self.lods) + sum(

@@ -31,6 +31,10 @@ uniform float u_ior;
 uniform vec3 u_translucency_scale = vec3(1.0);  // ShadingParams: scale times tint, on all transmitted light
 
 #include "lod_dither.glsl"
+uniform vec3 u_leaf_mean_albedo;        // each side's mean reflectance and transmittance (contrast correction)
+uniform vec3 u_leaf_mean_translucency;
+uniform vec3 u_leaf_mean_back_albedo;
+uniform vec3 u_leaf_mean_back_translucency;
 
 in vec3 v_world;
 in vec3 v_normal;
@@ -60,9 +64,11 @@ void main()
     vec3 T, B;
     tangent_frame(N, v_tangent, T, B);
 
-    vec3 R = front ? albedo.rgb : texture(u_back_albedo, v_uv).rgb;
-    vec3 Tr = u_translucency_enabled != 0 ? u_translucency_scale * (front ? texture(u_translucency, v_uv).rgb
-                                                   : texture(u_back_translucency, v_uv).rgb) : vec3(0.0);
+    vec3 R = lod_contrast(front ? albedo.rgb : texture(u_back_albedo, v_uv).rgb,
+                          front ? u_leaf_mean_albedo : u_leaf_mean_back_albedo);
+    vec3 Tr = u_translucency_enabled != 0 ? u_translucency_scale * lod_contrast(
+        front ? texture(u_translucency, v_uv).rgb : texture(u_back_translucency, v_uv).rgb,
+        front ? u_leaf_mean_translucency : u_leaf_mean_back_translucency) : vec3(0.0);
     vec3 nt = front ? texture(u_normal, v_uv).xyz : texture(u_back_normal, v_uv).xyz;
     vec3 n = normalize(nt.x * T + nt.y * B + nt.z * Ns);   // back map: z out of the back side
 

@@ -14,6 +14,8 @@ uniform int u_translucency_enabled;
 uniform vec3 u_translucency_scale = vec3(1.0);  // ShadingParams: scale times tint
 
 #include "lod_dither.glsl"
+uniform vec3 u_leaf_mean_albedo;        // the leaves' mean reflectance and transmittance (contrast correction)
+uniform vec3 u_leaf_mean_translucency;
 
 in vec3 v_world;
 in vec3 v_normal;
@@ -31,6 +33,7 @@ void main()
     vec4 albedo = texture(u_albedo, v_uv);
     if (albedo.a < u_alpha_cutoff)
         discard;
+    albedo.rgb = lod_contrast(albedo.rgb, u_leaf_mean_albedo);
 #ifdef UNSHADED
     // benchmark baseline (thesis Table 6.1 "unshaded"): textured, lit by the sky term alone
     frag_color = vec4(albedo.rgb * u_sky_radiance, 1.0);
@@ -40,7 +43,8 @@ void main()
     vec3 to_eye = normalize(u_camera_pos - v_world);
     bool front = dot(n, to_eye) >= 0.0;
     vec3 n_view = front ? n : -n;   // two-sided: shade the side the viewer sees
-    vec3 T = u_translucency_enabled != 0 ? u_translucency_scale * texture(u_translucency, v_uv).rgb : vec3(0.0);
+    vec3 T = u_translucency_enabled != 0 ? u_translucency_scale * lod_contrast(texture(u_translucency, v_uv).rgb,
+                                                                               u_leaf_mean_translucency) : vec3(0.0);
     vec3 E_sun = u_sun_irradiance * sun_visibility(v_world, n, u_sun_dir);
     // sky light through the canopy: the AO of each side scales that side's sky irradiance (Fig. 3.1)
     vec3 E_view, E_back;

@@ -17,3 +17,13 @@ bool lod_dithered_out(float dither, vec2 frag_xy)
     float n = lod_noise(floor(frag_xy));
     return dither > 0.0 ? n < dither : n >= -dither;
 }
+
+// Contrast correction of a simplified level (Cook, Halstead, Planck & Ryu 2007, section 3.3;
+// realtime/lod/simplify.py): a leaf colour c is pulled towards the leaves' mean m by the level's
+// factor, c' = m + contrast (c - m); u_lod_flatten = 1 - contrast (0: the full tree, unchanged).
+uniform float u_lod_flatten;
+
+vec3 lod_contrast(vec3 c, vec3 mean)
+{
+    return mix(c, mean, u_lod_flatten);
+}

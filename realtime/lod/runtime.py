@@ -30,7 +30,9 @@ class LodSettings:
     """``levels``: the :class:`LodSpec` of L0..Ln (L0 must be the full tree); ``switch_px``: projected
     bounding-sphere diameters (pixels) where L(k+1) replaces Lk, decreasing; ``hysteresis`` and
     ``band``: fractions of a switch size (:mod:`realtime.lod.select`); ``shadow_offset``: how many
-    levels coarser the shadow pass draws; ``seed``: the leaf ranks."""
+    levels coarser the shadow pass draws; ``seed``: the leaf ranks; ``contrast_correction``: pull each
+    coarser level's leaf colours towards their mean by its :attr:`LodLevel.contrast` (Cook et al. 2007,
+    section 3.3; ``lib/lod_dither.glsl``)."""
 
     levels: tuple[LodSpec, ...] = DEFAULT_LODS
     switch_px: tuple[float, ...] = (400.0, 150.0, 50.0)
@@ -38,6 +40,7 @@ class LodSettings:
     band: float = 0.2
     shadow_offset: int = 1
     seed: int = 0
+    contrast_correction: bool = True
 
     def validate(self) -> "LodSettings":
         if len(self.levels) < 1 or self.levels[0].keep != 1.0 or self.levels[0].max_branch_level != 3:
