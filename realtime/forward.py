@@ -791,7 +791,7 @@ def render_scene(scene: Scene, *, camera: str | None = None, textures: LeafTextu
         color = ctx.texture((width, height), 4, dtype="f4")
         depth = ctx.depth_renderbuffer((width, height))
         fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
-        renderer.select_lod(cam, height_px=height)
+        renderer.select_lod(cam, height_px=cam.height)   # output pixels: supersampling does not change the level
         if options.animation is not None:
             renderer.set_time(float(getattr(options.animation, "time", 0.0)))
         renderer.render_shadows()

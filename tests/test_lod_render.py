@@ -55,3 +55,20 @@ def test_coarsest_level_draws_its_triangles_and_covers_the_same_crowns():
     assert cov_full < cov_coarse < 1.7 * cov_full
     lum_full, lum_coarse = full[..., 1].mean(), coarse[..., 1].mean()
     assert abs(lum_coarse - lum_full) < 0.1 * lum_full
+
+
+def test_contrast_correction_lowers_the_leaf_colour_spread():
+    """At L3 (a tenth of the leaves) the contrast correction pulls the leaf colours towards their mean by
+    sqrt(u) ~ 0.3: the spread of the covered pixels' chromaticity drops, the mean stays."""
+    sc = _scene()
+    imgs = {}
+    for cc in (True, False):
+        lod = LodSettings(switch_px=(1e6, 5e5, 2e5), contrast_correction=cc)
+        imgs[cc] = render_scene(sc, options=RenderOptions(supersample=1, ao=False, lod=lod, draw_branches=False))
+    spread = {}
+    for cc, img in imgs.items():
+        covered = img[..., 3] > 0.99
+        chroma = img[..., 1][covered] / np.maximum(img[..., :3][covered].sum(axis=1), 1e-6)
+        spread[cc] = chroma.std()
+    assert spread[True] < 0.95 * spread[False]
+    np.testing.assert_allclose(imgs[True][..., 3], imgs[False][..., 3])   # same leaves, same coverage
