@@ -166,19 +166,19 @@ def run_targets(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, 
 
 def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[int, int], lod: bool, renders: int,
                    animated: bool) -> None:
-    from realtime.bench import BenchConfig, _camera, _options, _scene
+    from realtime.bench import BenchConfig, bench_camera, bench_render_options, bench_scene
     from realtime.context import get_context
     from realtime.pipeline import Pipeline, PipelineSettings
 
     cfg = BenchConfig("profile", name, trees=trees, width=size[0], height=size[1], animated=animated, lod=lod,
                       camera="ground" if trees > 1 else "far")
     ctx = get_context()
-    scene = _scene(tree, trees)
+    scene = bench_scene(tree, trees)
     log(f"profile: {name} ({trees} trees, {size[0]}x{size[1]}, {renders} renders)")
     pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(),
-                    render_options=_options(cfg, None), timers=False, ctx=ctx)
+                    render_options=bench_render_options(cfg, None), timers=False, ctx=ctx)
     try:
-        cam = _camera(scene, cfg)
+        cam = bench_camera(scene, cfg)
         for _ in range(5):
             pipe.render(cam, finish=False)
         ctx.finish()

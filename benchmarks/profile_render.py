@@ -26,16 +26,16 @@ def main() -> None:
     ap.add_argument("--lod", action="store_true")
     args = ap.parse_args()
     w, h = (int(x) for x in args.size.split("x"))
-    from realtime.bench import BenchConfig, _camera, _options, _scene
+    from realtime.bench import BenchConfig, bench_camera, bench_render_options, bench_scene
     from realtime.context import get_context
     from realtime.pipeline import Pipeline, PipelineSettings
 
     cfg = BenchConfig("profile", "profile", trees=args.trees, width=w, height=h, animated=args.animated,
                       shadow_size=1024, **({"lod": True, "camera": "ground"} if args.lod else {}))
-    scene = _scene(args.tree, args.trees)
-    pipe = Pipeline(scene, width=w, height=h, settings=PipelineSettings(), render_options=_options(cfg, None),
+    scene = bench_scene(args.tree, args.trees)
+    pipe = Pipeline(scene, width=w, height=h, settings=PipelineSettings(), render_options=bench_render_options(cfg, None),
                     timers=False)
-    cam = _camera(scene, cfg)
+    cam = bench_camera(scene, cfg)
     ctx = get_context()
     for _ in range(3):
         pipe.render(cam)

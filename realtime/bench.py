@@ -53,7 +53,8 @@ from scenes.errors import CanopyError
 from scenes.scene import Camera, Scene
 
 __all__ = ["BenchConfig", "BenchResult", "Timing", "EXPERIMENTS", "FLOOR", "bench_configs", "run_bench", "time_frames",
-           "write_bench", "THESIS_TABLE_6_1"]
+           "write_bench", "THESIS_TABLE_6_1", "bench_scene", "bench_camera", "bench_render_options", "ground_camera",
+           "lod_available"]
 
 #: thesis Table 6.1 (GeForce 8800 GTX, 1024x768, one tree): frame times in ms
 THESIS_TABLE_6_1 = {"static, full shading": "6.67-14.3 ms (70-150 FPS)", "4 trees": "16.67 ms (60 FPS)"}
@@ -187,7 +188,7 @@ def bench_configs(*, experiments=EXPERIMENTS, tree_counts=(1, 4, 16, 100), resol
     return out
 
 
-def _scene(tree: str, n_trees: int) -> Scene:
+def bench_scene(tree: str, n_trees: int) -> Scene:
     """One tree, or a grove of ``n_trees`` (the smallest square grid holding them, first ``n_trees`` kept)."""
     from dataclasses import replace
 
@@ -215,7 +216,9 @@ def ground_camera(scene: Scene) -> Camera:
     return Camera(position=eye, target=target, up=(0.0, 1.0, 0.0), fov_y_deg=50.0)
 
 
-def _camera(scene: Scene, cfg: BenchConfig) -> Camera:
+def bench_camera(scene: Scene, cfg: BenchConfig) -> Camera:
+    """The camera of a configuration: the walker's (``camera="ground"``), else a point on the far-to-
+    inside path of thesis Fig. 6.10 (``camera_t``)."""
     if cfg.camera == "ground":
         return ground_camera(scene)
     if cfg.camera_t <= 0.0:
@@ -234,7 +237,8 @@ def lod_available() -> bool:
     return any(f.name == "lod" for f in fields(RenderOptions))
 
 
-def _options(cfg: BenchConfig, params) -> RenderOptions:
+def bench_render_options(cfg: BenchConfig, params) -> RenderOptions:
+    """The forward renderer's options of a configuration (``params``: shading parameters or None)."""
     animation = None
     if cfg.animated:
         from realtime.animation import AnimationParams
@@ -316,12 +320,12 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
             scene = scene_for(cfg)
         else:
             if cfg.trees not in scenes:
-                scenes[cfg.trees] = _scene(tree, cfg.trees)
+                scenes[cfg.trees] = bench_scene(tree, cfg.trees)
             scene = scenes[cfg.trees]
-        options = _options(cfg, params)
+        options = bench_render_options(cfg, params)
         pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(), render_options=options,
                         timers=False, ctx=ctx)
-        cam = _camera(scene, cfg)
+        cam = bench_camera(scene, cfg)
         try:
             timing = time_frames(lambda: pipe.render(cam, dt=1.0 / 60.0, finish=False), ctx.finish, frames=frames, warmup=warmup,
                                  flush_every=flush_every)

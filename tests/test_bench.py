@@ -59,9 +59,9 @@ def test_bench_without_timers_has_no_gpu_times():
 
 
 def test_bench_grove_of_any_count():
-    from realtime.bench import _scene
+    from realtime.bench import bench_scene
 
-    assert len(_scene("tree-dense-ci", 10).trees) == 10
+    assert len(bench_scene("tree-dense-ci", 10).trees) == 10
 
 
 def test_bench_cli_rejects_bad_size(tmp_path):
