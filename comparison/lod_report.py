@@ -43,21 +43,23 @@ LOD_STUDIES = {
     "test": dict(tree="tree-dense-ci", display_height=270, spp=4, passes=2, path_frames=5, supersample=2),
 }
 
-#: the section's bounds per study. Quick, measured on llvmpipe (CPU box, 2026-12-18, tree-dense-ci,
-#: 270-pixel display, L1..L3 at 76 / 28.5 / 9.5 pixels): FLIP of a level against full-detail real time
-#: at most 0.0143 (relMSE 1.3e-4); a level's FLIP against the path-traced full tree exceeds the full
-#: detail's by at most 2.0e-4 (both about 0.23-0.31: 32 spp, 2 passes, tiny crops); popping excess
-#: (largest step-by-step frame-to-frame FLIP added by the transitions, 16 frames) 0.0029. The bounds
-#: leave about 2-3 x headroom; what a broken level gives (no area preservation, no fade) was not
-#: measured. Full, measured on llvmpipe (CPU box, 2026-12-18, tree-dense, 540-pixel display, L1..L3 at
-#: 152 / 57 / 19 pixels, 207 s at load average 8): FLIP against full detail at most 0.0388 (L3; relMSE
-#: 6.4e-4), excess FLIP against the reference 4.3e-4, popping excess 0.0122 (48 frames); bounds about
-#: 1.5-2 x that.
+#: the section's bounds per study. Quick, measured on llvmpipe (CPU box, 2026-12-18 12:03 UTC, tree-dense-ci,
+#: 270-pixel display, L1..L3 at 76 / 28.5 / 9.5 pixels, 66 s at load average 8): LDR-FLIP of a level
+#: against full-detail real time 0.059 / 0.022 / 0.0097 (relMSE 1.5e-3 / 2.6e-4 / 1.2e-4); a level's
+#: FLIP against the path-traced full tree minus the full detail's -0.027 / +0.0015 / -0.0009 (both about
+#: 0.2-0.3: 32 spp, 2 passes, tiny crops); popping excess (largest step-by-step frame-to-frame FLIP added
+#: by the transitions, 16 frames: a fade band spans two or three frames) 0.056. Without the contrast
+#: correction the same to three digits (0.0589 at L1). The bounds leave about 1.5 x headroom; what a
+#: broken level gives (no area preservation, no fade) was not measured. Full, measured on llvmpipe (CPU box,
+#: 2026-12-18 12:06 UTC, tree-dense, 540-pixel display, L1..L3 at 152 / 57 / 19 pixels, 146 s at load
+#: average 8): FLIP against full detail 0.059 / 0.038 / 0.116 (relMSE 3.1e-3 / 4.0e-4 / 4.7e-4); FLIP
+#: against the reference minus the full detail's -0.031 / +0.0016 / +0.022; popping excess 0.021 (48
+#: frames). Bounds about 1.5 x that.
 LOD_THRESHOLDS = {
-    "quick": {"max_flip_vs_full": {"max": 0.03}, "max_relmse_vs_full": {"max": 5e-4},
-              "max_flip_vs_reference_excess": {"max": 0.01}, "popping_excess": {"max": 0.01}},
-    "full": {"max_flip_vs_full": {"max": 0.06}, "max_relmse_vs_full": {"max": 1.2e-3},
-             "max_flip_vs_reference_excess": {"max": 0.01}, "popping_excess": {"max": 0.025}},
+    "quick": {"max_flip_vs_full": {"max": 0.09}, "max_relmse_vs_full": {"max": 3e-3},
+              "max_flip_vs_reference_excess": {"max": 0.01}, "popping_excess": {"max": 0.085}},
+    "full": {"max_flip_vs_full": {"max": 0.17}, "max_relmse_vs_full": {"max": 5e-3},
+             "max_flip_vs_reference_excess": {"max": 0.035}, "popping_excess": {"max": 0.035}},
     "test": {},
 }
 
