@@ -81,7 +81,7 @@ def _render_frames(scene, cameras, options):
             depth = ctx.depth_renderbuffer((w, h))
             fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
             try:
-                r.select_lod(big, height_px=cam.height)   # output pixels: supersampling does not change the level
+                r.begin_frame(big, height_px=cam.height)   # output pixels: supersampling does not change the level
                 r.render_shadows()
                 fbo.use()
                 ctx.viewport = (0, 0, w, h)

@@ -31,9 +31,8 @@ uniform sampler2D u_bark_normal;        // tangent-space normals, signed compone
 uniform sampler2D u_bark_height;        // R: height in [0, 1]
 uniform float u_parallax_scale;         // relief depth in texture-coordinate units (BarkTextureSet.parallax_scale)
 uniform float u_bark_repeat;            // tiles per mesh uv unit
-uniform vec3 u_camera_pos;
-uniform vec3 u_sun_dir;
-uniform vec3 u_sun_irradiance;
+// u_camera_pos, u_sun_dir, u_sun_irradiance: the per-frame block
+#include "frame.glsl"
 
 #include "lod_dither.glsl"
 

@@ -43,6 +43,8 @@ __all__ = ["RenderOptions", "SceneRenderer", "MeshDraw", "AnimatedMesh", "VERTEX
 
 _HERE = Path(__file__).parent
 MAX_FRAMEBUFFER = 8192
+#: the uniform-block binding point of ``lib/frame.glsl`` (per-frame camera and sun data)
+FRAME_BLOCK_BINDING = 0
 
 
 @dataclass
@@ -295,6 +297,11 @@ class SceneRenderer:
 
         self._writers = {self.leaf_prog.glo: UniformWriter(self.leaf_prog), self.bark_prog.glo: UniformWriter(self.bark_prog)}
         self._leaf_means = _leaf_means(textures, options.alpha_cutoff)
+        #: lib/frame.glsl's block: camera position, sun direction, sun irradiance (3 x vec4, std140)
+        self.frame_block = self._keep(ctx.buffer(reserve=48))
+        self._frame_bytes = None
+        for prog in (self.leaf_prog, self.bark_prog):
+            self.use_frame_block(prog)
         self._lighting_key = None
         self._lighting: dict = {}
         self._vp_key = None
@@ -605,6 +612,30 @@ class SceneRenderer:
         return [((lambda prog, k=k: self.vao(prog, k, shadow=shadow)), self._count(d, shadow=shadow), d.is_leaf)
                 for k, d in enumerate(self.meshes) if self._count(d, shadow=shadow)]
 
+    def use_frame_block(self, program) -> None:
+        """Point ``program``'s ``FrameData`` block (``lib/frame.glsl``) at :data:`FRAME_BLOCK_BINDING`."""
+        if "FrameData" in program:
+            program["FrameData"].binding = FRAME_BLOCK_BINDING
+
+    def write_frame_block(self, camera) -> None:
+        """This frame's camera and sun into the ``FrameData`` block (written only when they changed) and
+        the block bound for the passes that read it."""
+        light = self.lighting()
+        data = np.zeros(12, np.float32)
+        data[0:3], data[4:7], data[8:11] = camera.position, light["sun_dir"], light["sun_irradiance"]
+        raw = data.tobytes()
+        if raw != self._frame_bytes:
+            self.frame_block.write(raw)
+            self._frame_bytes = raw
+        self.frame_block.bind_to_uniform_block(FRAME_BLOCK_BINDING)
+
+    def begin_frame(self, camera, *, height_px: int) -> None:
+        """Per-frame set-up, once before the frame's passes: the ``FrameData`` block
+        (:meth:`write_frame_block`) and the levels of detail (:meth:`select_lod`) for an image
+        ``height_px`` high."""
+        self.write_frame_block(camera)
+        self.select_lod(camera, height_px=height_px)
+
     def select_lod(self, camera, *, height_px: int) -> None:
         """Choose this frame's level per tree instance (:class:`realtime.lod.AssetLods`) from ``camera``
         for an image ``height_px`` high, and write each level's instances (view: frustum-culled, with
@@ -711,8 +742,8 @@ class SceneRenderer:
         view_proj = vp.T.astype(np.float32).tobytes()
         light = self.lighting()
         model, L = light["sky_ambient"]
-        uniforms = {"u_camera_pos": tuple(camera.position), "u_sun_dir": light["sun_dir"],
-                    "u_sun_irradiance": light["sun_irradiance"], "u_sky_model": model,
+        self.write_frame_block(camera)   # camera, sun: lib/frame.glsl (a no-op when begin_frame wrote them)
+        uniforms = {"u_sky_model": model,
                     "u_sky_radiance": L, "u_alpha_cutoff": float(options.alpha_cutoff),
                     "u_translucency_enabled": int(bool(options.translucency)), "u_albedo": 0, "u_translucency": 1,
                     "u_bark_albedo": self.bark_reflectance, "u_parallax_scale": float(self.bark.parallax_scale),
@@ -791,7 +822,7 @@ def render_scene(scene: Scene, *, camera: str | None = None, textures: LeafTextu
         color = ctx.texture((width, height), 4, dtype="f4")
         depth = ctx.depth_renderbuffer((width, height))
         fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
-        renderer.select_lod(cam, height_px=cam.height)   # output pixels: supersampling does not change the level
+        renderer.begin_frame(cam, height_px=cam.height)   # output pixels: supersampling does not change the level
         if options.animation is not None:
             renderer.set_time(float(getattr(options.animation, "time", 0.0)))
         renderer.render_shadows()

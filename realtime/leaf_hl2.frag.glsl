@@ -20,9 +20,8 @@ uniform sampler2DArray u_hl2_front_lit; // sun on the front: radiance leaving th
 uniform sampler2DArray u_hl2_back_lit;  // sun on the back: radiance leaving the front
 uniform sampler2D u_hl2_tint_front;     // 510 nm mode: translucency / translucency_G of the exit side; rgb: 1
 uniform sampler2D u_hl2_tint_back;
-uniform vec3 u_camera_pos;
-uniform vec3 u_sun_dir;                 // towards the sun, unit
-uniform vec3 u_sun_irradiance;
+// u_camera_pos, u_sun_dir, u_sun_irradiance: the per-frame block
+#include "frame.glsl"
 uniform float u_alpha_cutoff;
 uniform int u_translucency_enabled;
 uniform int u_translucency_model;       // 0 = HL2 map, 1 = Lambertian

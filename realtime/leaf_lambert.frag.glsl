@@ -6,9 +6,8 @@
 
 uniform sampler2D u_albedo;        // RGB diffuse reflectance, A = leaf mask
 uniform sampler2D u_translucency;  // RGB diffuse transmittance
-uniform vec3 u_camera_pos;
-uniform vec3 u_sun_dir;            // towards the sun, unit
-uniform vec3 u_sun_irradiance;
+// u_camera_pos, u_sun_dir, u_sun_irradiance: the per-frame block
+#include "frame.glsl"
 uniform float u_alpha_cutoff;
 uniform int u_translucency_enabled;
 uniform vec3 u_translucency_scale = vec3(1.0);  // ShadingParams: scale times tint

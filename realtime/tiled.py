@@ -41,7 +41,7 @@ def render_tiled(scene: Scene, *, camera: str | None = None, width: int, height:
         color = ctx.texture((tile * s, tile * s), 4, dtype="f4")
         depth = ctx.depth_renderbuffer((tile * s, tile * s))
         fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
-        renderer.select_lod(cam, height_px=height)
+        renderer.begin_frame(cam, height_px=height)
         renderer.render_shadows()
         with Progress(transient=True, disable=not progress) as bar:
             task = bar.add_task(f"tiles of {tile}", total=len(tiles))

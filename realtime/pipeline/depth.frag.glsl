@@ -4,7 +4,8 @@
 uniform sampler2D u_albedo;
 uniform int u_alpha_test;
 uniform float u_alpha_cutoff;
-uniform vec3 u_camera_pos;
+// u_camera_pos, u_sun_dir, u_sun_irradiance: the per-frame block
+#include "frame.glsl"
 uniform vec3 u_camera_forward;
 
 #include "lod_dither.glsl"

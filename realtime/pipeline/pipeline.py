@@ -170,6 +170,7 @@ class Pipeline:
         self.p_depth = self._keep(ctx.program(vertex_shader=load_glsl(_HERE.parent / "forward.vert.glsl",
                                                                       **self.renderer.vertex_defines),
                                               fragment_shader=load_glsl(_HERE / "depth.frag.glsl")))
+        self.renderer.use_frame_block(self.p_depth)   # u_camera_pos from lib/frame.glsl
         self.p_linearize = prog("linearize.frag.glsl")
         self.p_sky = prog("sky.frag.glsl")
         self.p_mask = prog("shafts_mask.frag.glsl")
@@ -272,7 +273,7 @@ class Pipeline:
         light = r.lighting()
         sun_dir = np.asarray(light["sun_dir"])
 
-        r.select_lod(cam, height_px=self.height)   # levels of detail: before animation and shadows
+        r.begin_frame(cam, height_px=self.height)   # the frame block and the levels of detail, before every pass
         with T("animation"):
             if r.animated:
                 if self._animation is not None:  # an external clock (the viewer edits the parameters)
@@ -293,7 +294,7 @@ class Pipeline:
             if s.depth_prepass:
                 w = self._writer(self.p_depth)
                 w.write("u_view_proj", vp_bytes)
-                w.update({"u_camera_pos": tuple(cam.position), "u_camera_forward": tuple(forward),
+                w.update({"u_camera_forward": tuple(forward),
                           "u_alpha_cutoff": float(r.options.alpha_cutoff), "u_albedo": 0})
                 r.albedo.use(0)
                 for make_vao, n, is_leaf in r.draw_calls():
