@@ -18,7 +18,8 @@ is done (a later failure or the time budget does not lose the earlier ones):
    flight, no timers), top 25 by cumulative time.
 4. ``feedback.json`` (+ ``feedback.txt``): the transform-feedback variants
    (``realtime.animation.feedback_variants``) on tree-dense.
-5. ``animation-modes.json`` (+ ``.txt``): static, "feedback" and "per-pass" animation, one tree at
+5. ``animation-modes.json`` (+ ``.txt``): static, "feedback" (one buffer, and ping-pong buffers in the
+   pipeline) and "per-pass" animation, one tree at
    1024x768 and 100 trees at 1920x1080, throughput and GPU passes (the default mode is whichever is
    faster, as measured).
 6. ``summary.txt``: each target against its number and its floor.
@@ -227,10 +228,11 @@ def run_animation_modes(out: Path, *, tree: str, smoke: bool, frames: int, warmu
 
     sizes = [(1, 96, 64), (4, 128, 72)] if smoke else [(1, 1024, 768), (100, 1920, 1080)]
     configs = [BenchConfig("animation", f"{n} trees {label}", trees=n, width=w, height=h, animated=animated,
-                           animation_mode=mode, shadow_size=1024 if smoke else 2048)
+                           animation_mode=mode, feedback_buffers=buffers, shadow_size=1024 if smoke else 2048)
                for n, w, h in sizes
-               for label, animated, mode in (("static", False, "feedback"), ("feedback", True, "feedback"),
-                                             ("per-pass", True, "per-pass"))]
+               for label, animated, mode, buffers in (("static", False, "feedback", 1), ("feedback", True, "feedback", 1),
+                                                      ("feedback ping-pong", True, "feedback", 2),
+                                                      ("per-pass", True, "per-pass", 1))]
     results, meta = [], {}
     for cfg in configs:
         if time.perf_counter() - T0 > budget_s:

@@ -78,6 +78,7 @@ class BenchConfig:
     camera: str = "far"  # "far" (the scene's far camera, or the path of Fig. 6.10), "ground" (a forest walk)
     camera_t: float = 0.0  # 0 = far .. 1 = inside, along the path of Fig. 6.10
     lod: bool = False    # levels of detail (realtime.lod) in the renderer
+    feedback_buffers: int = 1   # 2: ping-pong transform-feedback outputs (RenderOptions.feedback_buffers)
 
 
 @dataclass
@@ -250,7 +251,8 @@ def bench_render_options(cfg: BenchConfig, params) -> RenderOptions:
 
         extra["lod"] = LodSettings()
     return RenderOptions(supersample=1, shading=cfg.shading, params=params, shadows=ShadowSettings(size=cfg.shadow_size),
-                         animation=animation, animation_mode=cfg.animation_mode, **extra)
+                         animation=animation, animation_mode=cfg.animation_mode,
+                         feedback_buffers=cfg.feedback_buffers, **extra)
 
 
 def _triangles(pipe) -> int:

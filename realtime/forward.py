@@ -85,6 +85,8 @@ class RenderOptions:
     params: the continuous knobs of the approximations, a :class:`realtime.params.ShadingParams`
         (None: the defaults, the thesis's model). When given, its shadow bias and filter radius replace
         those of ``shadows``. :meth:`SceneRenderer.set_params` changes them on a live renderer.
+    feedback_buffers: 1, or 2 to ping-pong the transform-feedback output between two buffers per mesh,
+        frame by frame (the frame in flight keeps reading the other; issue 17's feedback-pass study).
     lod: a :class:`realtime.lod.LodSettings` to draw every generated tree's instances at levels of
         detail chosen per instance and frame (thesis section 7.2; :meth:`SceneRenderer.select_lod`), with
         a dithered cross-fade and a coarser shadow level; None draws the full trees.
@@ -111,6 +113,7 @@ class RenderOptions:
     translucency_model: str = "hl2"
     bark_shader: str = "parallax"
     params: object | None = None
+    feedback_buffers: int = 1
     lod: object | None = None
 
     def validate(self) -> "RenderOptions":
@@ -135,6 +138,8 @@ class RenderOptions:
                 raise CanopyError(f"translucency_model '{self.translucency_model}': use 'hl2' or 'lambertian'")
             if self.hl2_mode not in ("510nm", "rgb"):
                 raise CanopyError(f"hl2_mode '{self.hl2_mode}': use '510nm' or 'rgb'")
+        if int(self.feedback_buffers) not in (1, 2):
+            raise CanopyError(f"feedback_buffers = {self.feedback_buffers}: use 1, or 2 (ping-pong)")
         if self.lod is not None:
             from realtime.lod import LodSettings
 
@@ -183,6 +188,11 @@ class AnimatedMesh:
     attributes: object       # buffer: tangent 4, branch 1, weights 4 per vertex
     output: object           # buffer: this frame's position 3, normal 3, tangent 4 per vertex
     vertex_count: int
+    spare: object | None = None   # the second buffer of ping-pong feedback (RenderOptions.feedback_buffers = 2)
+
+    def current(self, parity: int):
+        """The buffer the frame of ``parity`` (0 or 1) animates into and draws from."""
+        return self.spare if parity and self.spare is not None else self.output
 
 
 @dataclass(frozen=True)
@@ -333,6 +343,7 @@ class SceneRenderer:
         self._lod_buffers: dict[tuple[int, int], tuple] = {}   # (asset, level) -> (view, dither, shadow) buffers
         self._lod_counts: dict[tuple[int, int], tuple[int, int]] = {}   # (asset, level) -> (view, shadow) instances
         self._lod_selected = False
+        self._parity = 0   # which feedback buffer of a ping-pong pair the current frame uses
         self._instances_f32: list[np.ndarray] = []   # per asset: (N, 4, 4) float32 column-major instance matrices
         for a_index, asset in enumerate(self.assets):
             if options.animation is not None and asset.branches.triangle_count:
@@ -396,7 +407,9 @@ class SceneRenderer:
                 attributes = anim.attributes(source, is_leaf)[vertex_map]
             attrs = self._keep(ctx.buffer(np.ascontiguousarray(attributes, np.float32).tobytes()))
             out = self._keep(ctx.buffer(reserve=mesh.vertex_count * 10 * 4))
-            self.animated[len(self.meshes) - 1] = AnimatedMesh(anim, attrs, out, mesh.vertex_count)
+            spare = self._keep(ctx.buffer(reserve=mesh.vertex_count * 10 * 4)) \
+                if int(options.feedback_buffers) == 2 and not self.per_pass else None
+            self.animated[len(self.meshes) - 1] = AnimatedMesh(anim, attrs, out, mesh.vertex_count, spare)
 
     def _mesh_ao(self, asset, is_leaf: bool, n_full: int, vertex_map) -> tuple[np.ndarray, np.ndarray]:
         """The full mesh's AO (:meth:`_ao`), restricted to a level's vertices when ``vertex_map`` is given."""
@@ -529,7 +542,9 @@ class SceneRenderer:
         ``shadow`` for the shadow pass (:meth:`select_lod`)."""
         d = self.meshes[k]
         lod = (d.asset_index, d.level) in self._lod_buffers
-        key = (prog.glo, k, culled and not lod, shadow and lod)
+        a = self.animated.get(k)
+        parity = self._parity if a is not None and a.spare is not None else 0
+        key = (prog.glo, k, culled and not lod, shadow and lod, parity)
         if key not in self._vaos:
             inst = self.visible_buffers[d.asset_index] if culled and not lod else d.instances
             extra = []
@@ -546,8 +561,9 @@ class SceneRenderer:
                 if self.per_pass:
                     content.append((a.attributes, "4f 1f 4f", "in_tangent", "in_branch", "in_weights"))
                 else:  # positions and normals (and tangents) from this frame's transform feedback
-                    moved = (a.output, "3f 3f 4f", "in_position", "in_normal", "in_tangent") \
-                        if self.thesis or not d.is_leaf else (a.output, "3f 3f 16x", "in_position", "in_normal")
+                    out = a.current(parity)
+                    moved = (out, "3f 3f 4f", "in_position", "in_normal", "in_tangent") \
+                        if self.thesis or not d.is_leaf else (out, "3f 3f 16x", "in_position", "in_normal")
                     content = [moved, (d.vbo, *_vertex_format("in_uv", "in_ao_front", "in_ao_back")),
                                (inst, "16f/i", "in_model"), *extra]
             self._vaos[key] = self._keep(self.ctx.vertex_array(prog, content, d.ibo, skip_errors=True))
@@ -570,6 +586,7 @@ class SceneRenderer:
         self.time = float(seconds)
         if self.per_pass or not self.animated:
             return
+        self._parity = 1 - self._parity   # ping-pong: this frame's buffers (no effect with one buffer)
         for k, a in self.animated.items():
             d = self.meshes[k]
             if self._lod_selected and (d.asset_index, d.level) in self._lod_counts \
@@ -583,7 +600,7 @@ class SceneRenderer:
                     (a.attributes, "4f 1f 4f", "in_tangent", "in_branch", "in_weights")], skip_errors=True))
             a.animation.bind(fb.program, leaves=d.is_leaf, time=self.time)
             fb.use_target()
-            self._vaos[key].transform(a.output, mode=moderngl.POINTS, vertices=a.vertex_count)
+            self._vaos[key].transform(a.current(self._parity), mode=moderngl.POINTS, vertices=a.vertex_count)
 
     def _lod_flatten(self, d) -> float:
         """``1 - contrast`` of mesh ``d``'s level (:attr:`realtime.lod.LodLevel.contrast`); 0 without levels."""

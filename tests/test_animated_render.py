@@ -77,3 +77,20 @@ def test_pipeline_animation_is_editable_live(scene):
         p.release()
     np.testing.assert_array_equal(calm, same)
     assert np.mean(np.any(windy != calm, axis=-1)) > 0.02
+
+
+def test_ping_pong_feedback_renders_the_same_frames(scene):
+    """RenderOptions(feedback_buffers=2) alternates the feedback output between two buffers: frame by
+    frame the images are those of the single-buffer renderer."""
+    from realtime.pipeline import Pipeline
+
+    images = {}
+    for n in (1, 2):
+        p = Pipeline(scene, width=64, height=64, textures=TEX, render_options=replace(opts(), feedback_buffers=n))
+        try:
+            images[n] = [p.render(scene.camera("far"), dt=0.25).hdr() for _ in range(3)]
+        finally:
+            p.release()
+    for a, b in zip(images[1], images[2]):
+        np.testing.assert_array_equal(a, b)
+    assert np.abs(images[1][0] - images[1][2]).max() > 0     # the trees moved between the frames
