@@ -15,8 +15,9 @@ some level on, drops the thinnest branch levels (twigs first):
 * **Contrast** (section 3.3): with ``u`` times as many leaves, each pixel averages ``u`` times as many
   of them, so the variance of pixel colours grows by ``1/u``; the level's per-leaf colours are pulled
   towards the mean by ``sqrt(u)``: ``c' = mean + sqrt(u) (c - mean)``. :attr:`LodLevel.contrast` is
-  that factor. (The paper's formula could not be re-read here; this is the variance argument the
-  research notes record, with no per-pixel refinement.)
+  that factor; the leaf shaders apply it to reflectance and transmittance (``lib/lod_dither.glsl``).
+  (The paper's text could not be retrieved with the search tool here; this is the variance argument
+  the research notes record, with no per-pixel refinement.)
 * **Hierarchy, AO and animation data**: kept vertices keep their ``branch_id``, ``leaf_id`` and
   ``level`` values (not renumbered), so every per-branch and per-leaf table of ``L0`` stays valid;
   :meth:`LodLevel.vertex_subset` restricts ``L0``'s per-vertex arrays (AO, animation weights) to the
