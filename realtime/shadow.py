@@ -106,7 +106,8 @@ class ShadowPass:
                                 fragment_shader=load_glsl(_HERE / "vsm_blur.frag.glsl"))
         self.blur_vao = ctx.vertex_array(self.blur, [])
         self.light_view_proj = np.eye(4)
-        self._fit_key = None      # (sun, points, settings) of the last fit: refit only when it changes
+        self._fit_key = None      # (sun, settings) of the last fit, and its points: refit only when they change
+        self._fit_points = None
         self._light_bytes = None  # light_view_proj as the float32 column-major bytes the programs take
         self._writer = None       # the depth program's realtime.uniforms.UniformWriter
         self.bias = (0.0, 0.0)
@@ -121,13 +122,16 @@ class ShadowPass:
         s = self.settings
         if s.filter == "off":
             return
-        key = (tuple(float(x) for x in sun_dir), id(points), points.shape, s.size, s.bias_constant, s.bias_slope)
-        if key != self._fit_key:   # the fit changes only with the sun (or the settings)
+        key = (tuple(float(x) for x in sun_dir), s.size, s.bias_constant, s.bias_slope)
+        # the fit changes only with the sun, the settings or the points (held, so "is" cannot see a new
+        # array at a recycled address)
+        if key != self._fit_key or points is not self._fit_points:
             self.light_view_proj, width_m, depth_m = fit_sun_projection(points, sun_dir)
             texel_m = width_m / s.size
             self.bias = (s.bias_constant * texel_m / depth_m, s.bias_slope * texel_m / depth_m)
             self._light_bytes = self.light_view_proj.T.astype(np.float32).tobytes()
             self._fit_key = key
+            self._fit_points = points
         from realtime.uniforms import UniformWriter
 
         if self._writer is None:
