@@ -16,13 +16,17 @@ def test_gpu_frame_targets_smoke(tmp_path):
                           "--smoke", "--frames", "1"], capture_output=True, text=True, timeout=300, env=env, cwd=ROOT)
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     out = tmp_path / "out"
-    for name in ("environment.json", "targets.json", "targets.txt", "profile-1-tree.txt", "profile-1000-trees.txt",
-                 "feedback.json", "feedback.txt", "animation-modes.json", "animation-modes.txt", "summary.txt"):
-        assert (out / name).is_file(), name
-    targets = json.loads((out / "targets.json").read_text())
+    files = sorted(p.name for p in out.iterdir())
+    assert files == ["profile-1-tree.txt", "profile-1000-trees.txt", "results.json", "summary.txt"]   # <= 8 come back
+    data = json.loads((out / "results.json").read_text())
+    assert {"environment", "targets", "feedback", "animation_modes", "verdicts"} <= set(data)
+    targets = data["targets"]
     assert [r["name"] for r in targets["results"]] == ["thesis reference (1 tree)", "100 trees", "1,000 trees with LOD"]
     for r in targets["results"]:
         assert not r.get("skipped"), r
         assert r["throughput_ms"] > 0 and r["floor"]["throughput_ms"] > 0 and r["gpu_ms"]
+    assert len(data["animation_modes"]["results"]) == 8 and len(data["feedback"]["variants"]) == 7
+    summary = (out / "summary.txt").read_text()
+    assert "== targets ==" in summary and "== verdicts ==" in summary and "NOT MET" in summary
     assert "cumulative" in (out / "profile-1-tree.txt").read_text()
     assert "UTC" in res.stdout
