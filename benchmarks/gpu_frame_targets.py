@@ -266,14 +266,14 @@ def run_animation_modes(out: Path, *, tree: str, smoke: bool, frames: int, warmu
         results.append(r)
         log(f"  throughput {r['throughput_ms']:.2f} ms, GPU animation pass {r['gpu_ms'].get('animation', 0.0):.3f} ms")
         record(out, "animation_modes", {**meta, "results": results})
-    lines = [f"{'configuration':24s} {'thru ms':>8s} {'lat ms':>8s} {'CPU ms':>7s} {'GPU ms':>8s} {'anim':>7s} "
+    lines = [f"{'configuration':28s} {'thru ms':>8s} {'lat ms':>8s} {'CPU ms':>7s} {'GPU ms':>8s} {'anim':>7s} "
              f"{'shadow':>7s} {'depth':>7s} {'color':>7s}"]
     for r in results:
         if r.get("skipped"):
-            lines.append(f"{r['name']:24s} skipped: {r['skipped']}")
+            lines.append(f"{r['name']:28s} skipped: {r['skipped']}")
             continue
         g = r["gpu_ms"]
-        lines.append(f"{r['name']:24s} {r['throughput_ms']:8.2f} {r['latency_ms']:8.2f} {r['cpu_ms']:7.2f} "
+        lines.append(f"{r['name']:28s} {r['throughput_ms']:8.2f} {r['latency_ms']:8.2f} {r['cpu_ms']:7.2f} "
                      f"{r['gpu_total_ms'] or 0.0:8.2f} {g.get('animation', 0):7.3f} {g.get('shadow', 0):7.3f} "
                      f"{g.get('depth', 0):7.3f} {g.get('color', 0):7.3f}")
     record(out, "animation_modes", {**meta, "results": results}, "\n".join(lines))
