@@ -66,10 +66,11 @@ class SuiteResult:
     leaf: dict | None = None
     #: where the references ran (:meth:`comparison.executor.Executor.report`: each task's host and variant)
     references: dict | None = None
+    lod: dict | None = None
 
     @property
     def passed(self) -> bool:
-        sections = [s for s in (self.animation, self.visibility, self.ao_probes, self.leaf) if s is not None]
+        sections = [s for s in (self.animation, self.visibility, self.ao_probes, self.leaf, self.lod) if s is not None]
         return all(e.passed for e in self.experiments) and all(s["passed"] for s in sections)
 
     def to_json(self) -> dict:
@@ -96,6 +97,7 @@ class SuiteResult:
             **({"ao_probes": self.ao_probes} if self.ao_probes is not None else {}),
             **({"leaf": self.leaf} if self.leaf is not None else {}),
             **({"references": self.references} if self.references is not None else {}),
+            **({"lod": self.lod} if self.lod is not None else {}),
         }
 
 
@@ -477,6 +479,14 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
             result.ao_probes = ao_probe_section(out_dir, executor=executor)
         result.ao_probes["metrics"] = {k: _json_float(v) for k, v in result.ao_probes["metrics"].items()}
         result.timings_s["ao_probes"] = time.perf_counter() - t0
+    if suite.lod and not only:
+        from comparison.lod_report import LOD_THRESHOLDS, lod_section
+
+        study = suite.lod_study or "quick"
+        with console.status(f"levels of detail ({study}): each level at its switching distance, popping along a path"):
+            result.lod = lod_section(out_dir, study=study, thresholds=LOD_THRESHOLDS[study])
+        result.lod["metrics"] = {k: _json_float(v) for k, v in result.lod["metrics"].items()}
+        result.timings_s["lod"] = result.lod["seconds"]
     result.timings_s["total"] = time.perf_counter() - t_start
     result.references = executor.report(since=mark)
     result.environment["references_on"] = executor.description

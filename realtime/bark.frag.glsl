@@ -31,13 +31,15 @@ uniform sampler2D u_bark_normal;        // tangent-space normals, signed compone
 uniform sampler2D u_bark_height;        // R: height in [0, 1]
 uniform float u_parallax_scale;         // relief depth in texture-coordinate units (BarkTextureSet.parallax_scale)
 uniform float u_bark_repeat;            // tiles per mesh uv unit
-uniform vec3 u_camera_pos;
-uniform vec3 u_sun_dir;
-uniform vec3 u_sun_irradiance;
+// u_camera_pos, u_sun_dir, u_sun_irradiance: the per-frame block
+#include "frame.glsl"
+
+#include "lod_dither.glsl"
 
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
+flat in float v_lod_dither;   // level-of-detail cross-fade (lib/lod_dither.glsl)
 in vec3 v_ao_front;
 in vec4 v_tangent;
 
@@ -45,6 +47,8 @@ out vec4 frag_color;
 
 void main()
 {
+    if (lod_dithered_out(v_lod_dither, gl_FragCoord.xy))
+        discard;
 #ifdef UNSHADED
     vec3 flat_albedo = u_bark_mode == 0 ? u_bark_albedo : texture(u_bark_albedo_map, u_bark_repeat * v_uv).rgb;
     frag_color = vec4(flat_albedo * u_sky_radiance, 1.0);

@@ -43,6 +43,8 @@ __all__ = ["RenderOptions", "SceneRenderer", "MeshDraw", "AnimatedMesh", "VERTEX
 
 _HERE = Path(__file__).parent
 MAX_FRAMEBUFFER = 8192
+#: the uniform-block binding point of ``lib/frame.glsl`` (per-frame camera and sun data)
+FRAME_BLOCK_BINDING = 0
 
 
 @dataclass
@@ -83,6 +85,11 @@ class RenderOptions:
     params: the continuous knobs of the approximations, a :class:`realtime.params.ShadingParams`
         (None: the defaults, the thesis's model). When given, its shadow bias and filter radius replace
         those of ``shadows``. :meth:`SceneRenderer.set_params` changes them on a live renderer.
+    feedback_buffers: 1, or 2 to ping-pong the transform-feedback output between two buffers per mesh,
+        frame by frame (the frame in flight keeps reading the other; issue 17's feedback-pass study).
+    lod: a :class:`realtime.lod.LodSettings` to draw every generated tree's instances at levels of
+        detail chosen per instance and frame (thesis section 7.2; :meth:`SceneRenderer.select_lod`), with
+        a dithered cross-fade and a coarser shadow level; None draws the full trees.
     """
 
     supersample: int = 4
@@ -106,6 +113,8 @@ class RenderOptions:
     translucency_model: str = "hl2"
     bark_shader: str = "parallax"
     params: object | None = None
+    feedback_buffers: int = 1
+    lod: object | None = None
 
     def validate(self) -> "RenderOptions":
         """Raise :class:`CanopyError` for an unknown mode or a wrong type; returns ``self``."""
@@ -129,6 +138,14 @@ class RenderOptions:
                 raise CanopyError(f"translucency_model '{self.translucency_model}': use 'hl2' or 'lambertian'")
             if self.hl2_mode not in ("510nm", "rgb"):
                 raise CanopyError(f"hl2_mode '{self.hl2_mode}': use '510nm' or 'rgb'")
+        if int(self.feedback_buffers) not in (1, 2):
+            raise CanopyError(f"feedback_buffers = {self.feedback_buffers}: use 1, or 2 (ping-pong)")
+        if self.lod is not None:
+            from realtime.lod import LodSettings
+
+            if not isinstance(self.lod, LodSettings):
+                raise CanopyError(f"RenderOptions.lod: a realtime.lod.LodSettings, not {type(self.lod).__name__}")
+            self.lod.validate()
         return self
 
 
@@ -171,6 +188,11 @@ class AnimatedMesh:
     attributes: object       # buffer: tangent 4, branch 1, weights 4 per vertex
     output: object           # buffer: this frame's position 3, normal 3, tangent 4 per vertex
     vertex_count: int
+    spare: object | None = None   # the second buffer of ping-pong feedback (RenderOptions.feedback_buffers = 2)
+
+    def current(self, parity: int):
+        """The buffer the frame of ``parity`` (0 or 1) animates into and draws from."""
+        return self.spare if parity and self.spare is not None else self.output
 
 
 @dataclass(frozen=True)
@@ -186,6 +208,8 @@ class MeshDraw:
     asset: TreeAsset
     mesh: object             # the scenes.mesh.Mesh drawn (with tangents)
     uvs: np.ndarray          # the uvs uploaded (flipped with ``flip_v``)
+    level: int = 0           # level of detail (0: the full mesh)
+    vertex_map: np.ndarray | None = None   # a level's vertices as indices into the full mesh's (None: L0)
 
 
 #: texture units of the bark maps (leaf maps: 0, 1 and 8-15; shadow map: 2-4; animation: 5-7)
@@ -211,6 +235,21 @@ def _texture(ctx, image: np.ndarray, *, alpha_cutoff: float | None = None, repea
     tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
     tex.repeat_x = tex.repeat_y = bool(repeat)
     return tex
+
+
+def _leaf_means(textures: LeafTextureSet, alpha_cutoff: float) -> dict[str, tuple[float, float, float]]:
+    """Mean reflectance and transmittance of each leaf side over the texels the alpha test keeps: the
+    means the levels of detail's contrast correction pulls towards (``lib/lod_dither.glsl``)."""
+    inside = np.asarray(textures.albedo)[..., 3] >= alpha_cutoff
+    if not inside.any():
+        inside = np.ones(inside.shape, bool)
+
+    def mean(image) -> tuple[float, float, float]:
+        return tuple(float(x) for x in np.asarray(image, np.float64)[..., :3][inside].mean(axis=0))
+
+    return {"u_leaf_mean_albedo": mean(textures.albedo), "u_leaf_mean_translucency": mean(textures.translucency),
+            "u_leaf_mean_back_albedo": mean(textures.back_albedo),
+            "u_leaf_mean_back_translucency": mean(textures.back_translucency)}
 
 
 def _world_points(assets: list[TreeAsset]) -> np.ndarray:
@@ -264,6 +303,19 @@ class SceneRenderer:
             _HERE / leaf_frag, **defines)))
         self.bark_prog = self._keep(ctx.program(vertex_shader=vert, fragment_shader=load_glsl(
             _HERE / "bark.frag.glsl", **defines)))
+        from realtime.uniforms import UniformWriter
+
+        self._writers = {self.leaf_prog.glo: UniformWriter(self.leaf_prog), self.bark_prog.glo: UniformWriter(self.bark_prog)}
+        self._leaf_means = _leaf_means(textures, options.alpha_cutoff)
+        #: lib/frame.glsl's block: camera position, sun direction, sun irradiance (3 x vec4, std140)
+        self.frame_block = self._keep(ctx.buffer(reserve=48))
+        self._frame_bytes = None
+        for prog in (self.leaf_prog, self.bark_prog):
+            self.use_frame_block(prog)
+        self._lighting_key = None
+        self._lighting: dict = {}
+        self._vp_key = None
+        self._vp = None
         self.albedo = self._keep(_texture(ctx, textures.albedo, alpha_cutoff=options.alpha_cutoff))
         self.translucency = self._keep(_texture(ctx, textures.translucency))
         self.bark_maps = {unit: self._keep(_texture(ctx, image, repeat=True)) for unit, image in zip(
@@ -286,6 +338,13 @@ class SceneRenderer:
         self.visible_buffers = []  # per asset: instance buffer the culled colour pass fills each frame
         self.drawn_instances = 0
         self.animations: dict[int, object] = {}
+        #: per asset index with levels of detail: its realtime.lod.AssetLods
+        self.lods: dict[int, object] = {}
+        self._lod_buffers: dict[tuple[int, int], tuple] = {}   # (asset, level) -> (view, dither, shadow) buffers
+        self._lod_counts: dict[tuple[int, int], tuple[int, int]] = {}   # (asset, level) -> (view, shadow) instances
+        self._lod_selected = False
+        self._parity = 0   # which feedback buffer of a ping-pong pair the current frame uses
+        self._instances_f32: list[np.ndarray] = []   # per asset: (N, 4, 4) float32 column-major instance matrices
         for a_index, asset in enumerate(self.assets):
             if options.animation is not None and asset.branches.triangle_count:
                 from realtime.animation.runtime import TreeAnimation
@@ -295,29 +354,69 @@ class SceneRenderer:
             lo, hi = asset.bbox()
             centre = 0.5 * (lo + hi)
             self.instance_data.append((matrices, centre, bound_margin * float(np.linalg.norm(hi - centre))))
-            inst = self._keep(ctx.buffer(np.stack([m.T for m in asset.instances]).astype(np.float32).tobytes()))
+            self._instances_f32.append(np.ascontiguousarray(matrices.transpose(0, 2, 1)).astype(np.float32))
+            inst = self._keep(ctx.buffer(self._instances_f32[-1].tobytes()))
             self.visible_buffers.append(self._keep(ctx.buffer(reserve=inst.size)))
-            for mesh, is_leaf, on in ((asset.branches, False, options.draw_branches),
-                                      (asset.leaves, True, options.draw_leaves)):
-                if mesh.triangle_count == 0 or not on:
-                    continue
-                if mesh.tangents is None:   # OBJ imports carry no tangents: derive them (the cached asset stays)
-                    mesh = replace(mesh, tangents=compute_tangents(mesh))
-                uvs = mesh.uvs.copy()
-                if options.flip_v and is_leaf:
-                    uvs[:, 1] = 1.0 - uvs[:, 1]
-                ao_front, ao_back = self._ao(asset, textures, is_leaf, mesh.vertex_count)
-                vbo = self._keep(ctx.buffer(_vertex_bytes(mesh.positions, mesh.normals, uvs, ao_front, ao_back)))
-                ibo = self._keep(ctx.buffer(mesh.indices.astype(np.uint32).tobytes()))
-                self.meshes.append(MeshDraw(vbo, ibo, inst, len(asset.instances), is_leaf, a_index, asset, mesh, uvs))
-                if self.thesis or not is_leaf:   # the bark shader and the thesis leaf shader read tangents
-                    self.tangent_buffers[len(self.meshes) - 1] = self._keep(ctx.buffer(
-                        np.asarray(mesh.tangents, np.float32).tobytes()))
-                if a_index in self.animations:
-                    anim = self.animations[a_index]
-                    attrs = self._keep(ctx.buffer(anim.attributes(mesh, is_leaf).tobytes()))
-                    out = self._keep(ctx.buffer(reserve=mesh.vertex_count * 10 * 4))
-                    self.animated[len(self.meshes) - 1] = AnimatedMesh(anim, attrs, out, mesh.vertex_count)
+            levels = [(0, asset.branches, asset.leaves, None, None)]
+            if options.lod is not None and asset.leaves.leaf_id is not None and asset.truth is not None:
+                from realtime.lod import AssetLods
+
+                lods = self.lods[a_index] = AssetLods(asset, matrices, options.lod, bound_margin=bound_margin)
+                levels = [(k, lvl.asset.branches, lvl.asset.leaves, lvl.branch_vertices, lvl.leaf_vertices)
+                          for k, lvl in enumerate(lods.levels)]
+                n = len(asset.instances)
+                for k in range(lods.n_levels):
+                    self._lod_buffers[(a_index, k)] = (self._keep(ctx.buffer(reserve=n * 64)),
+                                                       self._keep(ctx.buffer(reserve=n * 4)),
+                                                       self._keep(ctx.buffer(reserve=n * 64)))
+                    self._lod_counts[(a_index, k)] = (0, 0)
+            full = {False: asset.branches, True: asset.leaves}
+            for level, branches, leaves, b_map, l_map in levels:
+                for mesh, is_leaf, on, vmap in ((branches, False, options.draw_branches, b_map),
+                                                (leaves, True, options.draw_leaves, l_map)):
+                    if mesh.triangle_count == 0 or not on:
+                        continue
+                    self._add_mesh(a_index, asset, mesh, is_leaf, level, vmap, full[is_leaf], inst)
+
+    def _add_mesh(self, a_index: int, asset, mesh, is_leaf: bool, level: int, vertex_map, full_mesh, inst) -> None:
+        """Upload one mesh (a level of ``asset``'s branches or leaves; ``vertex_map``: its vertices in
+        ``full_mesh``, None for the full mesh) with the AO and animation data of the full mesh's vertices."""
+        ctx, options = self.ctx, self.options
+        if mesh.tangents is None:   # OBJ imports carry no tangents: derive them (the cached asset stays)
+            mesh = replace(mesh, tangents=compute_tangents(mesh))
+        uvs = mesh.uvs.copy()
+        if options.flip_v and is_leaf:
+            uvs[:, 1] = 1.0 - uvs[:, 1]
+        ao_front, ao_back = self._mesh_ao(asset, is_leaf, full_mesh.vertex_count, vertex_map)
+        vbo = self._keep(ctx.buffer(_vertex_bytes(mesh.positions, mesh.normals, uvs, ao_front, ao_back)))
+        ibo = self._keep(ctx.buffer(mesh.indices.astype(np.uint32).tobytes()))
+        if level or a_index in self.lods:
+            inst = self._lod_buffers[(a_index, level)][0]
+        self.meshes.append(MeshDraw(vbo, ibo, inst, len(asset.instances), is_leaf, a_index, asset, mesh, uvs,
+                                    level=level, vertex_map=vertex_map))
+        if self.thesis or not is_leaf:   # the bark shader and the thesis leaf shader read tangents
+            self.tangent_buffers[len(self.meshes) - 1] = self._keep(ctx.buffer(
+                np.asarray(mesh.tangents, np.float32).tobytes()))
+        if a_index in self.animations:
+            anim = self.animations[a_index]
+            if vertex_map is None:
+                attributes = anim.attributes(mesh, is_leaf)
+            else:   # the full mesh's animation data of the kept vertices: the level moves as L0 does
+                source = full_mesh if full_mesh.tangents is not None else replace(
+                    full_mesh, tangents=compute_tangents(full_mesh))
+                attributes = anim.attributes(source, is_leaf)[vertex_map]
+            attrs = self._keep(ctx.buffer(np.ascontiguousarray(attributes, np.float32).tobytes()))
+            out = self._keep(ctx.buffer(reserve=mesh.vertex_count * 10 * 4))
+            spare = self._keep(ctx.buffer(reserve=mesh.vertex_count * 10 * 4)) \
+                if int(options.feedback_buffers) == 2 and not self.per_pass else None
+            self.animated[len(self.meshes) - 1] = AnimatedMesh(anim, attrs, out, mesh.vertex_count, spare)
+
+    def _mesh_ao(self, asset, is_leaf: bool, n_full: int, vertex_map) -> tuple[np.ndarray, np.ndarray]:
+        """The full mesh's AO (:meth:`_ao`), restricted to a level's vertices when ``vertex_map`` is given."""
+        front, back = self._ao(asset, self.textures, is_leaf, n_full)
+        if vertex_map is None:
+            return front, back
+        return front[vertex_map], back[vertex_map]
 
     def _thesis_setup(self, textures: LeafTextureSet) -> None:
         """Material uniforms and the extra textures of ``leaf_hl2.frag.glsl`` on units 8-15."""
@@ -401,7 +500,8 @@ class SceneRenderer:
         self.shadow.settings = self._shadow_settings().validate()
         if "ao" in changed and self.options.ao:
             for d in self.meshes:
-                ao_front, ao_back = self._ao(d.asset, self.textures, d.is_leaf, d.mesh.vertex_count)
+                n_full = (d.asset.leaves if d.is_leaf else d.asset.branches).vertex_count
+                ao_front, ao_back = self._mesh_ao(d.asset, d.is_leaf, n_full, d.vertex_map)
                 d.vbo.write(_vertex_bytes(d.mesh.positions, d.mesh.normals, d.uvs, ao_front, ao_back))
         if "hl2" in changed and self.thesis:
             from realtime import leaf_shading
@@ -436,12 +536,24 @@ class SceneRenderer:
         self._resources.append(resource)
         return resource
 
-    def vao(self, prog, k: int, *, culled: bool = False):
-        key = (prog.glo, k, culled)
+    def vao(self, prog, k: int, *, culled: bool = False, shadow: bool = False):
+        """Mesh ``k``'s vertex array for ``prog`` (cached): its instances, or the frustum-culled ones
+        (``culled``); a level-of-detail mesh draws this frame's selection for the view, or with
+        ``shadow`` for the shadow pass (:meth:`select_lod`)."""
         d = self.meshes[k]
+        lod = (d.asset_index, d.level) in self._lod_buffers
+        a = self.animated.get(k)
+        parity = self._parity if a is not None and a.spare is not None else 0
+        key = (prog.glo, k, culled and not lod, shadow and lod, parity)
         if key not in self._vaos:
-            inst = self.visible_buffers[d.asset_index] if culled else d.instances
-            content = [(d.vbo, *_vertex_format()), (inst, "16f/i", "in_model")]
+            inst = self.visible_buffers[d.asset_index] if culled and not lod else d.instances
+            extra = []
+            if lod:
+                view, dither, shadow_inst = self._lod_buffers[(d.asset_index, d.level)]
+                inst = shadow_inst if shadow else view
+                if not shadow:
+                    extra = [(dither, "1f/i", "in_lod_dither")]
+            content = [(d.vbo, *_vertex_format()), (inst, "16f/i", "in_model"), *extra]
             if k in self.tangent_buffers and k not in self.animated:
                 content.append((self.tangent_buffers[k], "4f", "in_tangent"))
             if k in self.animated:
@@ -449,10 +561,11 @@ class SceneRenderer:
                 if self.per_pass:
                     content.append((a.attributes, "4f 1f 4f", "in_tangent", "in_branch", "in_weights"))
                 else:  # positions and normals (and tangents) from this frame's transform feedback
-                    moved = (a.output, "3f 3f 4f", "in_position", "in_normal", "in_tangent") \
-                        if self.thesis or not d.is_leaf else (a.output, "3f 3f 16x", "in_position", "in_normal")
+                    out = a.current(parity)
+                    moved = (out, "3f 3f 4f", "in_position", "in_normal", "in_tangent") \
+                        if self.thesis or not d.is_leaf else (out, "3f 3f 16x", "in_position", "in_normal")
                     content = [moved, (d.vbo, *_vertex_format("in_uv", "in_ao_front", "in_ao_back")),
-                               (inst, "16f/i", "in_model")]
+                               (inst, "16f/i", "in_model"), *extra]
             self._vaos[key] = self._keep(self.ctx.vertex_array(prog, content, d.ibo, skip_errors=True))
         vao = self._vaos[key]
         if self.per_pass and k in self.animated:
@@ -473,8 +586,12 @@ class SceneRenderer:
         self.time = float(seconds)
         if self.per_pass or not self.animated:
             return
+        self._parity = 1 - self._parity   # ping-pong: this frame's buffers (no effect with one buffer)
         for k, a in self.animated.items():
             d = self.meshes[k]
+            if self._lod_selected and (d.asset_index, d.level) in self._lod_counts \
+                    and not any(self._lod_counts[(d.asset_index, d.level)]):
+                continue   # a level no instance draws this frame: nothing to animate
             fb = a.animation.feedback()
             key = ("feedback", k)
             if key not in self._vaos:
@@ -483,12 +600,86 @@ class SceneRenderer:
                     (a.attributes, "4f 1f 4f", "in_tangent", "in_branch", "in_weights")], skip_errors=True))
             a.animation.bind(fb.program, leaves=d.is_leaf, time=self.time)
             fb.use_target()
-            self._vaos[key].transform(a.output, mode=moderngl.POINTS, vertices=a.vertex_count)
+            self._vaos[key].transform(a.current(self._parity), mode=moderngl.POINTS, vertices=a.vertex_count)
 
-    def draw_calls(self):
-        """``(make_vao(program), instances, is_leaf)`` for every mesh, as the shadow pass takes them."""
-        return [((lambda prog, k=k: self.vao(prog, k)), d.instance_count, d.is_leaf)
-                for k, d in enumerate(self.meshes)]
+    def _lod_flatten(self, d) -> float:
+        """``1 - contrast`` of mesh ``d``'s level (:attr:`realtime.lod.LodLevel.contrast`); 0 without levels."""
+        lods = self.lods.get(d.asset_index)
+        if lods is None or d.level == 0 or not self.options.lod.contrast_correction:
+            return 0.0
+        return float(1.0 - lods.levels[d.level].contrast)
+
+    def _count(self, d, *, shadow: bool) -> int:
+        c = self._lod_counts.get((d.asset_index, d.level))
+        return d.instance_count if c is None else c[1 if shadow else 0]
+
+    def instances(self, k: int, *, shadow: bool = False) -> tuple[object, int]:
+        """Mesh ``k``'s instance-matrix buffer and instance count for this frame: all instances, or a
+        level of detail's selection for the view or (``shadow``) the shadow pass (no frustum culling
+        of trees without levels)."""
+        d = self.meshes[k]
+        buffers = self._lod_buffers.get((d.asset_index, d.level))
+        buf = d.instances if buffers is None else buffers[2 if shadow else 0]
+        return buf, self._count(d, shadow=shadow)
+
+    def draw_calls(self, *, shadow: bool = False):
+        """``(make_vao(program), instances, is_leaf)`` for every mesh with instances to draw, as the
+        shadow pass (``shadow=True``: the levels of detail's shadow selection) and the depth-first pass
+        take them."""
+        return [((lambda prog, k=k: self.vao(prog, k, shadow=shadow)), self._count(d, shadow=shadow), d.is_leaf)
+                for k, d in enumerate(self.meshes) if self._count(d, shadow=shadow)]
+
+    def use_frame_block(self, program) -> None:
+        """Point ``program``'s ``FrameData`` block (``lib/frame.glsl``) at :data:`FRAME_BLOCK_BINDING`."""
+        if "FrameData" in program:
+            program["FrameData"].binding = FRAME_BLOCK_BINDING
+
+    def write_frame_block(self, camera) -> None:
+        """This frame's camera and sun into the ``FrameData`` block (written only when they changed) and
+        the block bound for the passes that read it."""
+        light = self.lighting()
+        data = np.zeros(12, np.float32)
+        data[0:3], data[4:7], data[8:11] = camera.position, light["sun_dir"], light["sun_irradiance"]
+        raw = data.tobytes()
+        if raw != self._frame_bytes:
+            self.frame_block.write(raw)
+            self._frame_bytes = raw
+        self.frame_block.bind_to_uniform_block(FRAME_BLOCK_BINDING)
+
+    def begin_frame(self, camera, *, height_px: int) -> None:
+        """Per-frame set-up, once before the frame's passes: the ``FrameData`` block
+        (:meth:`write_frame_block`) and the levels of detail (:meth:`select_lod`) for an image
+        ``height_px`` high."""
+        self.write_frame_block(camera)
+        self.select_lod(camera, height_px=height_px)
+
+    def select_lod(self, camera, *, height_px: int) -> None:
+        """Choose this frame's level per tree instance (:class:`realtime.lod.AssetLods`) from ``camera``
+        for an image ``height_px`` high, and write each level's instances (view: frustum-culled, with
+        their dither values; shadow: every instance, ``shadow_offset`` levels coarser). Call before the
+        frame's :meth:`set_time`, :meth:`render_shadows` and :meth:`draw`; without levels, nothing."""
+        if not self.lods:
+            return
+        vp = self.view_projection(camera)[0] if self.options.frustum_culling else None
+        for a_index, lods in self.lods.items():
+            visible = self._visible(a_index, vp) if vp is not None else None
+            mats = self._instances_f32[a_index]
+            for k, (idx, dither) in enumerate(lods.frame(camera, height_px=height_px, visible=visible)):
+                view, dither_buf, _ = self._lod_buffers[(a_index, k)]
+                if len(idx):
+                    view.write(mats[idx].tobytes())
+                    dither_buf.write(dither.tobytes())
+                self._lod_counts[(a_index, k)] = (len(idx), 0)
+            for k, idx in enumerate(lods.shadow()):
+                if len(idx):
+                    self._lod_buffers[(a_index, k)][2].write(mats[idx].tobytes())
+                self._lod_counts[(a_index, k)] = (self._lod_counts[(a_index, k)][0], len(idx))
+        self._lod_selected = True
+
+    @property
+    def drawn_triangles(self) -> int:
+        """Triangles of the colour pass's meshes times the instances each draws (the last selection)."""
+        return int(sum(d.mesh.triangle_count * self._count(d, shadow=False) for d in self.meshes))
 
     def near_far(self, camera) -> tuple[float, float]:
         return _near_far(self._corners, np.asarray(camera.position, dtype=np.float64))
@@ -499,13 +690,38 @@ class SceneRenderer:
         self.ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.albedo.use(0)
-        self.shadow.render(self.draw_calls(), self.world_points, self.scene.sun.unit_direction(),
+        if self.lods and not self._lod_selected:
+            raise CanopyError("levels of detail: call SceneRenderer.select_lod(camera, height_px=...) before the frame")
+        self.shadow.render(self.draw_calls(shadow=True), self.world_points, np.asarray(self.lighting()["sun_dir"]),
                            alpha_cutoff=self.options.alpha_cutoff)
+
+    def lighting(self) -> dict:
+        """The sun and sky terms every pass uses, computed when the scene's sun or sky changed (the
+        viewer edits them live) and kept otherwise: ``sun_dir`` (unit, towards the sun),
+        ``sun_irradiance`` (W m^-2 RGB, :meth:`scenes.scene.Scene.sun_irradiance`) and ``sky_ambient``
+        (:meth:`scenes.scene.Scene.sky_ambient`, a hemisphere quadrature for Preetham skies)."""
+        key = (repr(self.scene.sun), repr(self.scene.sky), bool(self.options.sky))
+        if key != self._lighting_key:
+            model, L = self.scene.sky_ambient()
+            self._lighting = {"sun_dir": tuple(float(x) for x in self.scene.sun.unit_direction()),
+                              "sun_irradiance": tuple(float(x) for x in self.scene.sun_irradiance()),
+                              "sky_ambient": (model, tuple(float(x) for x in L) if self.options.sky else (0.0, 0.0, 0.0))}
+            self._lighting_key = key
+        return self._lighting
+
+    def view_projection(self, camera) -> tuple[np.ndarray, float, float]:
+        """``(view_proj 4x4, near, far)`` of ``camera`` over the scene's bounds, computed once per camera."""
+        key = (tuple(camera.position), tuple(camera.target), tuple(camera.up), camera.fov_y_deg, camera.width,
+               camera.height)
+        if key != self._vp_key:
+            near, far = self.near_far(camera)
+            self._vp = (view_projection(camera, near=near, far=far), near, far)
+            self._vp_key = key
+        return self._vp
 
     def sky_ambient(self) -> tuple[int, tuple[float, float, float]]:
         """The ambient sky uniforms of ``lib/sky.glsl`` (zero when the sky is switched off)."""
-        model, L = self.scene.sky_ambient()
-        return model, (tuple(float(x) for x in L) if self.options.sky else (0.0, 0.0, 0.0))
+        return self.lighting()["sky_ambient"]
 
     def background(self) -> tuple[float, float, float]:
         """The clear colour: the constant sky, else black (other skies are drawn or composited)."""
@@ -533,8 +749,7 @@ class SceneRenderer:
         import moderngl
 
         scene, options = self.scene, self.options
-        near, far = self.near_far(camera)
-        vp = view_projection(camera, near=near, far=far)
+        vp = self.view_projection(camera)[0]
         if window is not None:
             x0, y0, x1, y1 = window
             crop = np.eye(4)
@@ -542,9 +757,10 @@ class SceneRenderer:
             crop[1, 1], crop[1, 3] = 2.0 / (y1 - y0), -(y1 + y0) / (y1 - y0)
             vp = crop @ vp
         view_proj = vp.T.astype(np.float32).tobytes()
-        model, L = self.sky_ambient()
-        uniforms = {"u_camera_pos": tuple(camera.position), "u_sun_dir": tuple(scene.sun.unit_direction()),
-                    "u_sun_irradiance": tuple(float(x) for x in scene.sun_irradiance()), "u_sky_model": model,
+        light = self.lighting()
+        model, L = light["sky_ambient"]
+        self.write_frame_block(camera)   # camera, sun: lib/frame.glsl (a no-op when begin_frame wrote them)
+        uniforms = {"u_sky_model": model,
                     "u_sky_radiance": L, "u_alpha_cutoff": float(options.alpha_cutoff),
                     "u_translucency_enabled": int(bool(options.translucency)), "u_albedo": 0, "u_translucency": 1,
                     "u_bark_albedo": self.bark_reflectance, "u_parallax_scale": float(self.bark.parallax_scale),
@@ -553,15 +769,15 @@ class SceneRenderer:
         if self.thesis:
             uniforms.update(self.thesis_uniforms)
         uniforms.update(self.param_uniforms())
+        uniforms.update(self._leaf_means)
         for prog in (self.leaf_prog, self.bark_prog):
-            prog["u_view_proj"].write(view_proj)
-            for name, value in uniforms.items():
-                if name in prog:
-                    prog[name].value = value
-            if "u_shadow_filter" in prog:
-                self.shadow.bind(prog)
+            w = self._writers[prog.glo]
+            w.write("u_view_proj", view_proj)
+            w.update(uniforms)
+            if w.has("u_shadow_filter"):
+                self.shadow.bind(prog, writer=w)
                 if not shadows:
-                    prog["u_shadow_filter"].value = 0
+                    w.set("u_shadow_filter", 0)
         self.albedo.use(0)
         self.translucency.use(1)
         for unit, tex in self.thesis_textures.items():
@@ -570,21 +786,29 @@ class SceneRenderer:
             tex.use(unit)
         self.ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
         self.ctx.enable(moderngl.DEPTH_TEST)
+        if self.lods and not self._lod_selected:
+            raise CanopyError("levels of detail: call SceneRenderer.select_lod(camera, height_px=...) before the frame")
         visible = {}
         if options.frustum_culling:
             for a_index, (matrices, _, _) in enumerate(self.instance_data):
+                if a_index in self.lods:   # select_lod culled them
+                    continue
                 idx = self._visible(a_index, vp)
                 visible[a_index] = len(idx)
                 if len(idx) and len(idx) < len(matrices):
-                    self.visible_buffers[a_index].write(
-                        np.ascontiguousarray(matrices[idx].transpose(0, 2, 1)).astype(np.float32).tobytes())
+                    self.visible_buffers[a_index].write(self._instances_f32[a_index][idx].tobytes())
         for k, d in enumerate(self.meshes):
             prog = self.leaf_prog if d.is_leaf else self.bark_prog
-            count = visible.get(d.asset_index, d.instance_count)
+            lod = (d.asset_index, d.level) in self._lod_counts
+            count = self._count(d, shadow=False) if lod else visible.get(d.asset_index, d.instance_count)
             if count == 0:
                 continue
-            self.vao(prog, k, culled=count < d.instance_count).render(moderngl.TRIANGLES, instances=count)
-        self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data))
+            if d.is_leaf:   # the level's contrast correction (lib/lod_dither.glsl; 0 for the full leaves)
+                self._writers[prog.glo].set("u_lod_flatten", self._lod_flatten(d))
+            self.vao(prog, k, culled=not lod and count < d.instance_count).render(moderngl.TRIANGLES, instances=count)
+        self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data)
+                                   if a not in self.lods) + sum(
+            len(lods.selection.levels) if lods.selection is not None else 0 for lods in self.lods.values())
 
     def release(self) -> None:
         for anim in self.animations.values():
@@ -615,6 +839,7 @@ def render_scene(scene: Scene, *, camera: str | None = None, textures: LeafTextu
         color = ctx.texture((width, height), 4, dtype="f4")
         depth = ctx.depth_renderbuffer((width, height))
         fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+        renderer.begin_frame(cam, height_px=cam.height)   # output pixels: supersampling does not change the level
         if options.animation is not None:
             renderer.set_time(float(getattr(options.animation, "time", 0.0)))
         renderer.render_shadows()

@@ -8,11 +8,13 @@
 void main()
 {
     vec4 albedo = leaf_albedo_alpha_tested();
+    albedo.rgb = lod_contrast(albedo.rgb, u_leaf_mean_albedo);
     LEAF_UNSHADED_RETURN(albedo)
     vec3 n, to_eye;
     bool front = leaf_view(n, to_eye);
     vec3 n_view = front ? n : -n;   // two-sided: shade the side the viewer sees
-    vec3 T = u_translucency_enabled != 0 ? u_translucency_scale * texture(u_translucency, v_uv).rgb : vec3(0.0);
+    vec3 T = u_translucency_enabled != 0 ? u_translucency_scale * lod_contrast(texture(u_translucency, v_uv).rgb,
+                                                                               u_leaf_mean_translucency) : vec3(0.0);
     vec3 E_sun = u_sun_irradiance * sun_visibility(v_world, n, u_sun_dir);
     // sky light through the canopy: the AO of each side scales that side's sky irradiance (Fig. 3.1)
     vec3 E_view, E_back;
