@@ -160,7 +160,9 @@ def scene_assets(scene: Scene) -> list[TreeAsset]:
 
 def scene_info(scene: Scene) -> dict:
     """Counts and bounds: ``triangles``, ``vertices``, ``leaves``, ``branches``, ``branches_per_level``
-    (a list of 4), ``levels``, ``bbox`` (world-space min and max, metres), ``instances``, per tree."""
+    (a list of 4), ``levels``, ``bbox`` (world-space min and max of the trees, metres), ``instances``,
+    per tree; ``ground`` (:func:`scenes.ground.ground_info` plus its bbox; False without one; its
+    triangles are not in ``triangles``) and, for forests, ``forest`` (the spec and the side in metres)."""
     assets = scene_assets(scene)
     totals = {"triangles": 0, "vertices": 0, "leaves": 0, "branches": 0}
     per_level = np.zeros(4, dtype=np.int64)
@@ -177,5 +179,17 @@ def scene_info(scene: Scene) -> dict:
         lo, hi = np.minimum(lo, w.min(axis=0)), np.maximum(hi, w.max(axis=0))
         trees.append({"name": a.name, "instances": n, **c})
     levels = int(np.count_nonzero(per_level))
-    return {"scene": scene.name, **totals, "branches_per_level": per_level.tolist(), "levels": levels,
-            "bbox": [lo.tolist(), hi.tolist()], "instances": sum(len(a.instances) for a in assets), "trees": trees}
+    from scenes.ground import ground_info
+
+    ground = ground_info(scene.ground)
+    if scene.ground is not None:
+        g = scene.ground_mesh().positions
+        ground["bbox"] = [g.min(axis=0).tolist(), g.max(axis=0).tolist()]
+    out = {"scene": scene.name, **totals, "branches_per_level": per_level.tolist(), "levels": levels,
+           "bbox": [lo.tolist(), hi.tolist()], "instances": sum(len(a.instances) for a in assets), "trees": trees,
+           "ground": ground}
+    if scene.forest is not None:
+        from dataclasses import asdict
+
+        out["forest"] = {**asdict(scene.forest), "side_m": scene.forest.side}
+    return out

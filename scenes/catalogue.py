@@ -15,6 +15,13 @@
 ``grove`` or ``grove-N``
     An N x N grid (default 3) of ``tree-dense-ci`` instances with jittered position, rotation and scale
     (thesis section 6.4.1); the trees are instances of one tree, not copies.
+``forest`` or ``forest-N``
+    N trees (default 100) of both bundled species (their ``-ci`` levels of detail) in Poisson-disk
+    placement on a forest-floor ground with gentle relief, and a fly-through path (:mod:`scenes.forest`).
+
+The tree scenes, the grove and the forests stand on a textured ground (:mod:`scenes.ground`: a
+``meadow`` patch of :data:`TREE_GROUND_SIZE` metres under the single trees); the ``leaf`` and ``branch``
+scenes have none.
 
 Every scene has a sun (direction and irradiance) and a sky description.
 """
@@ -28,7 +35,10 @@ from pathlib import Path
 import numpy as np
 
 from scenes.errors import CanopyError
-from scenes.scene import BarkTextureSpec, Camera, LeafQuad, Scene, Sky, Sun, TextureSetSpec, TreeInstance, load_scene
+from scenes.forest import ForestSpec
+from scenes.ground import GroundSpec, GroundTextureSpec
+from scenes.scene import (BarkTextureSpec, Camera, LeafQuad, Scene, Sky, Sun, TextureSetSpec, TreeInstance, add_forest,
+                          default_forest_ground, load_scene)
 
 __all__ = ["scene_names", "get_scene", "register_scene"]
 
@@ -97,14 +107,25 @@ def _tree_cameras(lo: np.ndarray, hi: np.ndarray, *, width: int = 512, height: i
             "inside": cam(inside_pos, inside_pos + np.array([-0.3, 1.0, -0.2]), 75.0)}
 
 
+#: side (metres) of the meadow under each bundled single tree: the far camera's view below the horizon
+#: falls on it (the ground beyond is the Preetham sky's black lower half in both renderers)
+TREE_GROUND_SIZE = 60.0
+
+
+def tree_ground(size: float = TREE_GROUND_SIZE, *, cells: int = 96) -> GroundSpec:
+    """The bundled tree scenes' ground: a flat ``meadow`` patch centred on the tree (:mod:`scenes.ground`)."""
+    return GroundSpec(size=size, cells=cells, texture=GroundTextureSpec(species="meadow", seed=1, resolution=512))
+
+
 def _tree_scene(tree: str, *, name: str | None = None, description: str = "") -> Scene:
     from scenes.assets import load_tree
 
     asset = load_tree(tree)
     lo, hi = asset.bbox()
-    return Scene(name=name or tree, description=description or f"One generated tree ({tree}) under a sun and a constant sky.",
+    return Scene(name=name or tree, description=description or f"One generated tree ({tree}) on a meadow under "
+                 f"the Preetham sky.",
                  cameras=_tree_cameras(lo, hi), default_camera="far", sun=_TREE_SUN, sky=_TREE_SKY,
-                 trees=[TreeInstance(tree=tree)], bark_textures=_bark(tree),
+                 trees=[TreeInstance(tree=tree)], bark_textures=_bark(tree), ground=tree_ground(),
                  leaf_textures=TextureSetSpec(procedural=True, species=asset.leaf_texture, seed=1, resolution=1024)).validate()
 
 
@@ -157,11 +178,30 @@ def grove(n: int = 3, *, tree: str = "tree-dense-ci", seed: int = 6041, spacing:
     glo, ghi = np.array([-0.5 * extent, 0.0, -0.5 * extent]), np.array([0.5 * extent, 1.2 * h, 0.5 * extent])
     return Scene(name=f"grove-{n}", description=f"A {n} x {n} grid of {tree} instances (jittered, seed {seed}).",
                  cameras=_tree_cameras(glo, ghi), default_camera="far", sun=_TREE_SUN, sky=_TREE_SKY, trees=trees,
-                 bark_textures=_bark(tree),
+                 bark_textures=_bark(tree), ground=tree_ground(max(TREE_GROUND_SIZE, 3.0 * extent)),
                  leaf_textures=TextureSetSpec(procedural=True, species="broadleaf", seed=1, resolution=1024)).validate()
 
 
 register_scene("grove")(lambda: grove(3))
+
+
+def forest(n: int = 100, *, seed: int = 1) -> Scene:
+    """``n`` trees of both bundled species (:data:`scenes.forest.FOREST_SPECIES`) on a forest floor, with
+    the fly-through cameras (:func:`scenes.scene.add_forest`); one oak bark set for all trees (a scene
+    holds one bark texture set)."""
+    if not 1 <= n <= 100_000:
+        raise CanopyError(f"forest size {n}: use 1 to 100000 trees")
+    spec = ForestSpec(count=n, seed=seed).validate()
+    scene = Scene(name=f"forest-{n}", description=f"{n} trees of tree-dense-ci and tree-sparse-ci in Poisson-disk "
+                  f"placement ({spec.density:g}/ha, at least {spec.min_spacing:g} m apart, seed {seed}) on a "
+                  f"forest floor, with a fly-through path.",
+                  cameras={}, default_camera="fly-start", sun=_TREE_SUN, sky=_TREE_SKY,
+                  bark_textures=_bark("tree-dense-ci"), ground=default_forest_ground(spec),
+                  leaf_textures=TextureSetSpec(procedural=True, species="broadleaf", seed=1, resolution=1024))
+    return add_forest(scene, spec).validate()
+
+
+register_scene("forest")(lambda: forest(100))
 
 
 def scene_names() -> list[str]:
@@ -175,6 +215,9 @@ def get_scene(name_or_path: str) -> Scene:
     m = re.fullmatch(r"grove-(\d+)", name_or_path)
     if m:
         return grove(int(m.group(1)))
+    m = re.fullmatch(r"forest-(\d+)", name_or_path)
+    if m:
+        return forest(int(m.group(1)))
     if name_or_path.endswith(".toml") or Path(name_or_path).exists():
         return load_scene(name_or_path)
     raise CanopyError(f"unknown scene '{name_or_path}'; known scenes: {', '.join(scene_names())} "

@@ -34,10 +34,13 @@ import numpy as np
 
 from scenes.atomic import write_text
 from scenes.errors import CanopyError
+from scenes.forest import ForestSpec
+from scenes.ground import GroundSpec, GroundTextureSpec
 from scenes.mesh import Mesh
 
 __all__ = ["Camera", "Sun", "Sky", "LeafQuad", "TreeInstance", "TextureSetSpec", "BarkTextureSpec", "Scene", "load_scene", "save_scene",
-           "scene_from_dict", "scene_to_dict", "leaf_quads_mesh", "FORMAT_VERSION"]
+           "scene_from_dict", "scene_to_dict", "leaf_quads_mesh", "FORMAT_VERSION", "GroundSpec", "GroundTextureSpec",
+           "ForestSpec"]
 
 FORMAT_VERSION = 1
 
@@ -261,6 +264,11 @@ class Scene:
     #: :meth:`bark_reflectance` is the map's mean, the one value that the AO bake's inter-reflection and
     #: the untextured Lambert bark (``RenderOptions(bark_shader="lambert")``) use.
     bark_albedo: Vec3 | None = None
+    #: the ground under the trees (:mod:`scenes.ground`; the scene file's ``[ground]``), or None: no ground
+    ground: GroundSpec | None = None
+    #: the forest that generated the last ``forest.count`` entries of ``trees`` (:mod:`scenes.forest`;
+    #: the scene file's ``[forest]``), or None
+    forest: ForestSpec | None = None
     #: folder that relative paths in the scene are resolved against (not saved)
     base_dir: str = field(default=".", repr=False, compare=False)
 
@@ -307,6 +315,22 @@ class Scene:
         from scenes.bark import bark_textures_for
 
         return bark_textures_for(self.bark_textures, self.base_dir, mean_albedo=self.bark_albedo)
+
+    def ground_texture_set(self):
+        """The ground's texture set (:func:`scenes.ground.ground_textures_for`; cached); None without a ground."""
+        if self.ground is None:
+            return None
+        from scenes.ground import ground_textures_for
+
+        return ground_textures_for(self.ground, self.base_dir)
+
+    def ground_mesh(self):
+        """The ground patch's :class:`scenes.mesh.Mesh` (world space), or None without a ground."""
+        if self.ground is None:
+            return None
+        from scenes.ground import ground_mesh
+
+        return ground_mesh(self.ground)
 
     def leaf_material(self):
         """The :class:`scenes.leaf_material.LeafMaterial` of the scene's leaves: the file named by
@@ -390,6 +414,13 @@ class Scene:
             raise CanopyError(f"scene '{self.name}': bark_textures.repeat = {bark.repeat}; use a whole number >= 1")
         if not bark.procedural and not bark.directory:
             raise CanopyError(f"scene '{self.name}': bark_textures.procedural = false needs directory = 'path/to/set'")
+        if self.ground is not None:
+            self.ground.validate(f"scene '{self.name}': ground")
+        if self.forest is not None:
+            self.forest.validate(f"scene '{self.name}': forest")
+            if len(self.trees) < self.forest.count:
+                raise CanopyError(f"scene '{self.name}': the forest's {self.forest.count} trees are missing; build "
+                                  f"the scene with scenes.scene.add_forest")
         if self.bark_albedo is not None:
             a = np.asarray(self.bark_albedo, np.float64)
             if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a >= 1):
@@ -495,25 +526,106 @@ def scene_from_dict(data: dict, *, where: str = "scene", base_dir: str = ".") ->
     trees_raw = data.pop("trees", [])
     if not isinstance(trees_raw, list):
         raise CanopyError(f"{where}: 'trees' must be an array of tables ([[trees]])")
+    ground_raw = data.pop("ground", None)
+    forest_raw = data.pop("forest", None)
     sections = {"sun": Sun, "sky": Sky, "leaf_textures": TextureSetSpec, "bark_textures": BarkTextureSpec}
     unknown = sorted(set(data) - set(sections))
     if unknown:
-        raise CanopyError(f"{where}: unknown section(s) {unknown}; known: {sorted(sections) + ['cameras', 'leaves', 'scene', 'trees']}")
+        raise CanopyError(f"{where}: unknown section(s) {unknown}; known: "
+                          f"{sorted(sections) + ['cameras', 'forest', 'ground', 'leaves', 'scene', 'trees']}")
     parts = {key: _build(cls, data.get(key, {}), f"{where} [{key}]") for key, cls in sections.items()}
     leaves = [_build(LeafQuad, leaf, f"{where} [[leaves]] #{i}") for i, leaf in enumerate(leaves_raw)]
     trees = [_build(TreeInstance, t, f"{where} [[trees]] #{i}") for i, t in enumerate(trees_raw)]
-    return Scene(name=str(header.get("name", "scene")), description=str(header.get("description", "")),
-                 cameras=cameras, default_camera=default_camera, leaves=leaves, trees=trees, base_dir=base_dir,
-                 bark_albedo=bark_albedo,
-                 **parts).validate()
+    forest = None
+    if forest_raw is not None:
+        if not isinstance(forest_raw, dict):
+            raise CanopyError(f"{where}: [forest] must be a table (count, density, min_spacing, species, seed, ...)")
+        forest = _build(ForestSpec, forest_raw, f"{where} [forest]").validate(f"{where} [forest]")
+    if ground_raw is None:
+        ground = default_forest_ground(forest) if forest is not None else None
+    else:
+        ground = _ground(ground_raw, f"{where} [ground]")
+    scene = Scene(name=str(header.get("name", "scene")), description=str(header.get("description", "")),
+                  cameras=cameras, default_camera=default_camera, leaves=leaves, trees=trees, base_dir=base_dir,
+                  bark_albedo=bark_albedo, ground=ground, **parts)
+    if forest is not None:
+        add_forest(scene, forest)
+    return scene.validate()
+
+
+def _ground(value: Any, where: str) -> GroundSpec | None:
+    """``ground = false`` (none), ``ground = true`` (the default patch) or a ``[ground]`` table with an
+    optional ``[ground.texture]``."""
+    if isinstance(value, bool):
+        return GroundSpec().validate(where) if value else None
+    if not isinstance(value, dict):
+        raise CanopyError(f"{where}: give ground = false, ground = true or a [ground] table")
+    value = dict(value)
+    texture = value.pop("texture", {})
+    centre = value.pop("centre", None)
+    albedo = value.pop("albedo", None)
+    spec = _build(GroundSpec, value, where)
+    spec.texture = _build(GroundTextureSpec, texture, f"{where}.texture")
+    if centre is not None:
+        try:
+            c = tuple(float(v) for v in centre)
+        except (TypeError, ValueError):
+            c = ()
+        if len(c) != 2:
+            raise CanopyError(f"{where}.centre = {centre!r}: give [x, z] in metres")
+        spec.centre = c
+    if albedo is not None:
+        spec.albedo = _vec3(albedo, f"{where}.albedo")
+    return spec.validate(where)
+
+
+def default_forest_ground(forest: ForestSpec) -> GroundSpec:
+    """The ground of a forest without a ``[ground]`` table: forest floor over 1.8 x the forest's side
+    (the fly-through starts a quarter side outside), 0.3 m of relief at a 30 m wavelength."""
+    size = 1.8 * forest.side
+    return GroundSpec(size=size, cells=int(min(256, max(32, size // 1.5))), relief=0.3, relief_scale=30.0,
+                      seed=forest.seed, texture=GroundTextureSpec(species="forest-floor", seed=forest.seed))
+
+
+def add_forest(scene: Scene, forest: ForestSpec) -> Scene:
+    """Append the forest's trees (:func:`scenes.forest.forest_placements`, standing on ``scene.ground``) to
+    ``scene.trees`` and record ``forest``; adds the cameras ``overview``, ``fly-start`` and ``fly-inside``
+    (the first and middle key of :func:`scenes.forest.fly_path`) where the scene lacks them."""
+    from scenes.forest import fly_path, forest_placements
+
+    scene.trees.extend(TreeInstance(**p) for p in forest_placements(forest, ground=scene.ground))
+    scene.forest = forest
+    keys = fly_path(forest, ground=scene.ground)
+    side = forest.side
+    width, height = (next(iter(scene.cameras.values())).width, next(iter(scene.cameras.values())).height) \
+        if scene.cameras else (512, 512)
+    cams = {"overview": Camera(position=(0.0, 0.55 * side, 0.95 * side), target=(0.0, 0.0, 0.0), fov_y_deg=50.0,
+                               width=width, height=height)}
+    for name, key in (("fly-start", keys[0]), ("fly-inside", keys[len(keys) // 2])):
+        cams[name] = Camera(position=tuple(key["position"]), target=tuple(key["target"]), fov_y_deg=key["fov_y_deg"],
+                            width=width, height=height)
+    for name, cam in cams.items():
+        scene.cameras.setdefault(name, cam)
+    return scene
 
 
 def scene_to_dict(scene: Scene) -> dict:
+    def tidy(d: dict) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else tidy(v) if isinstance(v, dict) else v)
+                for k, v in d.items() if v is not None}
+
     def clean(obj) -> dict:
-        d = asdict(obj)
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items() if v is not None}
+        return tidy(asdict(obj))
 
     header = {"name": scene.name, "description": scene.description, "default_camera": scene.default_camera}
+    explicit = scene.trees[:len(scene.trees) - scene.forest.count] if scene.forest is not None else scene.trees
+    extra: dict = {"ground": False}
+    if scene.ground is not None:
+        g = clean(scene.ground)
+        g["centre"] = list(scene.ground.centre)
+        extra["ground"] = g
+    if scene.forest is not None:
+        extra["forest"] = clean(scene.forest)
     if scene.bark_albedo is not None:
         header["bark_albedo"] = list(scene.bark_albedo)
     return {
@@ -525,7 +637,8 @@ def scene_to_dict(scene: Scene) -> dict:
         "leaf_textures": clean(scene.leaf_textures),
         "bark_textures": clean(scene.bark_textures),
         "leaves": [clean(leaf) for leaf in scene.leaves],
-        "trees": [clean(tree) for tree in scene.trees],
+        "trees": [clean(tree) for tree in explicit],
+        **extra,
     }
 
 
