@@ -32,7 +32,7 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from realtime.bake.cache import cached_ao
+    from realtime.bake.cache import bake_ground, cached_ao
     from reference.probes import irradiance_probes
     from scenes.atomic import atomic_path
     from scenes.catalogue import get_scene
@@ -44,7 +44,9 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
 
     asset = scene_assets(scene)[0]
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
-    ao = cached_ao(asset, textures, bark_albedo=tuple(float(x) for x in scene.bark_reflectance()))
+    ground, ground_albedo = bake_ground(scene, asset)   # the scene's ground: an occluder that reflects
+    ao = cached_ao(asset, textures, bark_albedo=tuple(float(x) for x in scene.bark_reflectance()), ground=ground,
+                   ground_albedo=ground_albedo)
     rng = np.random.default_rng(seed)
     nb = probes // 2
     ib = rng.choice(asset.branches.vertex_count, nb, replace=False)

@@ -14,6 +14,9 @@ camera, textures and lights:
   albedo map as the diffuse reflectance and the bark normal map as the shading normal, both tiled
   ``repeat`` times per uv unit as on the real-time side (:func:`bark_bsdf`); no parallax (see there);
 * several placements of one tree: a ``shapegroup`` and one ``instance`` per placement;
+* ground (:mod:`scenes.ground`): the very same world-space grid mesh as a diffuse surface with the
+  ground texture set's albedo and normal maps (:func:`bark_bsdf`: the same normal-mapped Lambert as the
+  real-time side's), so that light bounced off the ground reaches the crown in the ground truth;
 * camera: ``perspective`` with the vertical field of view (``orthographic`` for a camera with
   ``ortho_size``), a ``box`` reconstruction filter;
 * sun: ``directional`` with the same irradiance; sky: ``constant`` radiance, hidden where directly
@@ -188,8 +191,10 @@ def sky_emitters(scene: Scene) -> dict:
 
 def mitsuba_scene_dict(scene: Scene, *, camera: str | None = None, textures: LeafTextureSet | None = None,
                        max_depth: int = 8, translucency: bool = True, sky: bool = True,
-                       bark_textures: BarkTextureSet | None = None, leaf_model: str = "lambert") -> dict:
+                       bark_textures: BarkTextureSet | None = None, leaf_model: str = "lambert",
+                       ground: bool = True) -> dict:
     """The Mitsuba scene. ``max_depth = 2`` gives direct lighting only; ``sky = False`` drops the sky;
+    ``ground = False`` leaves the scene's ground out (the before/after measurements);
     ``textures`` / ``bark_textures`` replace the scene's leaf / bark texture sets; ``leaf_model``:
     :func:`leaf_bsdf`'s ``"lambert"`` or ``"thesis"`` (the scene's leaf material,
     :meth:`scenes.scene.Scene.leaf_material`)."""
@@ -225,6 +230,8 @@ def mitsuba_scene_dict(scene: Scene, *, camera: str | None = None, textures: Lea
     if d.pop("__no_sun__", False):
         d.pop("sun")  # sunsky has its own sun
         d["integrator"]["hide_emitters"] = False  # no closed form to composite it back
+    if ground and scene.ground is not None:
+        d["ground"] = mitsuba_mesh(scene.ground_mesh(), bark_bsdf(scene.ground_texture_set()), name="ground")
     for i, asset in enumerate(scene_assets(scene)):
         shapes = {}
         if asset.branches.triangle_count:

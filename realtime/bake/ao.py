@@ -124,6 +124,8 @@ class AOBake:
     rays: int
     bounces: int
     seed: int
+    #: (Ng, 3) the ground vertices' AO (around their +n), empty without a ground
+    ground: np.ndarray | None = None
 
     @property
     def leaves(self) -> np.ndarray:
@@ -153,7 +155,7 @@ def bake_ao_detail(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None
                    bounces: int = 2, seed: int = 0, bark_albedo=BARK_ALBEDO, max_crossings: int = 32,
                    min_throughput: float = 1e-3, chunk_rays: int = 1 << 21,
                    progress: Callable[[int, int], None] | None = None,
-                   leaf_albedo_scale: float = 1.0) -> AOBake:
+                   leaf_albedo_scale: float = 1.0, ground: Mesh | None = None, ground_albedo=(0.0, 0.0, 0.0)) -> AOBake:
     """The AO bake with both leaf hemispheres kept apart (:class:`AOBake`).
 
     branches, leaves: the tree's meshes (either may have no triangles); object space, metres.
@@ -166,6 +168,12 @@ def bake_ao_detail(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None
     bark_albedo: RGB (or one float) diffuse reflectance of the branches, each channel in [0, 1).
     leaf_albedo_scale: factor on the leaf albedo the bounces reflect (>= 0; 1 = the texture set's;
         ``realtime.params.ShadingParams.ao_leaf_albedo_scale``).
+    ground: the ground under the tree (:func:`scenes.ground.ground_mesh`, in the tree's object space) or
+        None: an opaque one-sided occluder that, for ``bounces > 1``, reflects like the branches with the
+        Lambertian ``ground_albedo`` (RGB in [0, 1)): a ray that meets it adds ``T * ground_albedo *
+        AO_prev(ground)``. Its vertices are ray origins too (around +n), so :attr:`AOBake.ground` is the
+        ground's own AO under the tree, the term the real-time ground is lit with. Without a ground, rays
+        into the lower hemisphere escape to the sky as before.
     max_crossings: leaf surfaces a ray may meet before it is dropped.
     min_throughput: a ray whose transmitted fraction is below this in every channel is dropped.
     chunk_rays: rays per Dr.Jit kernel launch (memory: about 100 bytes per ray).
@@ -185,6 +193,11 @@ def bake_ao_detail(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None
     if not 0.0 <= float(min_throughput) < 1.0:
         raise CanopyError(f"AO bake: min_throughput {min_throughput} must lie in [0, 1)")
 
+    g_albedo = np.broadcast_to(np.asarray(ground_albedo, dtype=np.float64), (3,)).copy()
+    if not np.all((g_albedo >= 0.0) & (g_albedo < 1.0)):
+        raise CanopyError(f"AO bake: ground_albedo {tuple(g_albedo)} must lie in [0, 1) per channel")
+    have_g = ground is not None and ground.vertex_count > 0 and ground.triangle_count > 0
+    ng = ground.vertex_count if have_g else 0
     have_b = branches.vertex_count > 0 and branches.triangle_count > 0
     have_l = leaves.vertex_count > 0 and leaves.triangle_count > 0
     nb, nl = branches.vertex_count, leaves.vertex_count
@@ -196,19 +209,23 @@ def bake_ao_detail(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None
             mesh.validate()
     tracer = _Tracer(mi, dr, branches if have_b else None, leaves if have_l else None, textures,
                      bark=bark, max_crossings=max_crossings, min_throughput=float(min_throughput),
-                     leaf_albedo_scale=float(leaf_albedo_scale))
+                     leaf_albedo_scale=float(leaf_albedo_scale), ground=ground.validate() if have_g else None,
+                     ground_albedo=g_albedo)
     sources = []  # vertices without triangles still get their rays (they see the other mesh)
     if nb:
         sources.append(_Source(mi, branches, sides=1, per_side=rays, seed=int(seed), tag=0))
     if nl:
         sources.append(_Source(mi, leaves, sides=2, per_side=max(1, rays // 2), seed=int(seed), tag=1))
+    if ng:
+        sources.append(_Source(mi, ground, sides=1, per_side=rays, seed=int(seed), tag=2))
     total = bounces * sum(s.n_rays for s in sources)
     done = 0
 
     ao_b = np.zeros((nb, 3), np.float32)
     ao_l = np.zeros((2, nl, 3), np.float32)  # [front, back]
+    ao_g = np.zeros((ng, 3), np.float32)
     for bounce in range(bounces):
-        tracer.set_previous(ao_b, ao_l, indirect=bounce > 0)
+        tracer.set_previous(ao_b, ao_l, indirect=bounce > 0, ao_g=ao_g if ng else None)
         new = []
         for src in sources:
             out = np.empty((src.n_vertices, src.sides, 3), np.float32)
@@ -224,11 +241,13 @@ def bake_ao_detail(branches: Mesh, leaves: Mesh, textures: LeafTextureSet | None
         if nb:
             ao_b = new[0][:, 0]
         if nl:
-            ao_l = np.ascontiguousarray(new[-1].transpose(1, 0, 2))
+            ao_l = np.ascontiguousarray(new[1 if nb else 0].transpose(1, 0, 2))
+        if ng:
+            ao_g = new[-1][:, 0]
     return AOBake(branches=np.ascontiguousarray(ao_b, dtype=np.float32),
                   leaves_front=np.ascontiguousarray(ao_l[0], dtype=np.float32),
                   leaves_back=np.ascontiguousarray(ao_l[1], dtype=np.float32),
-                  rays=rays, bounces=bounces, seed=int(seed))
+                  rays=rays, bounces=bounces, seed=int(seed), ground=np.ascontiguousarray(ao_g, dtype=np.float32))
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -321,7 +340,8 @@ class _Source:
 
 class _Tracer:
     def __init__(self, mi, dr, branches: Mesh | None, leaves: Mesh | None, textures, *, bark,
-                 max_crossings: int, min_throughput: float, leaf_albedo_scale: float = 1.0) -> None:
+                 max_crossings: int, min_throughput: float, leaf_albedo_scale: float = 1.0, ground: Mesh | None = None,
+                 ground_albedo=(0.0, 0.0, 0.0)) -> None:
         self.mi, self.dr = mi, dr
         self.max_crossings, self.min_throughput = max_crossings, min_throughput
         self.bark = mi.Color3f(*[float(x) for x in bark])
@@ -342,14 +362,23 @@ class _Tracer:
             self.trans = mi.Float(trans.ravel())
             self.refl = mi.Float((refl * np.float32(leaf_albedo_scale)).ravel())
             self.nl = leaves.vertex_count
+        self.g_shape = None
+        if ground is not None:
+            self.g_shape = _mitsuba_mesh(mi, "ground", ground)
+            scene["ground"] = self.g_shape
+            self.g_faces = mi.UInt32(ground.indices.ravel())
+            self.g_albedo = mi.Color3f(*[float(x) for x in ground_albedo])
         self.scene = mi.load_dict(scene)
         self.l_ptr = mi.ShapePtr(self.l_shape) if self.l_shape is not None else None
+        self.g_ptr = mi.ShapePtr(self.g_shape) if self.g_shape is not None else None
         self.indirect = False
 
-    def set_previous(self, ao_b, ao_l, *, indirect: bool) -> None:
-        """The previous bounce's AO (branches (Nb, 3); leaves (2, Nl, 3) [front, back])."""
+    def set_previous(self, ao_b, ao_l, *, indirect: bool, ao_g=None) -> None:
+        """The previous bounce's AO (branches (Nb, 3); leaves (2, Nl, 3) [front, back]; ground (Ng, 3))."""
         mi = self.mi
         self.indirect = indirect
+        if ao_g is not None:
+            self.a_g = mi.Float(np.ascontiguousarray(ao_g, dtype=np.float32).ravel())
         if ao_b is not None:
             self.a_b = mi.Float(np.ascontiguousarray(ao_b, dtype=np.float32).ravel())
         if ao_l is not None:
@@ -395,6 +424,15 @@ class _Tracer:
         on_bark = hit & ~on_leaf
         b1, b2 = pi.prim_uv.x, pi.prim_uv.y
         b0 = 1.0 - b1 - b2
+        if self.g_ptr is not None:
+            on_ground = hit & (pi.shape == self.g_ptr)
+            on_bark = on_bark & ~on_ground
+            if self.indirect:
+                tri = dr.gather(mi.Vector3u, self.g_faces, pi.prim_index, on_ground)
+                a = (b0 * dr.gather(mi.Color3f, self.a_g, tri.x, on_ground)
+                     + b1 * dr.gather(mi.Color3f, self.a_g, tri.y, on_ground)
+                     + b2 * dr.gather(mi.Color3f, self.a_g, tri.z, on_ground))
+                res = dr.select(on_ground, res + thr * self.g_albedo * a, res)
 
         if self.b_shape is not None and self.indirect:
             tri = dr.gather(mi.Vector3u, self.b_faces, pi.prim_index, on_bark)
