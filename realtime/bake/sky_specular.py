@@ -1,0 +1,167 @@
+"""The Preetham sky in the leaf's specular term: a lat-long environment prefiltered with the Beckmann lobe.
+
+The leaf shader's Cook-Torrance layer (thesis section 3.3.3; ``lib/cook_torrance.glsl``) reflects the
+sun. Under the sky it also reflects the sky dome::
+
+    L_spec(v) = integral over the hemisphere of L_sky(l) f(l, v) (n . l) dl,   f = D F G / (4 (n.l)(n.v))
+
+Split into two factors ("split sum", Karis 2013), each baked once in NumPy:
+
+* the prefiltered sky (:func:`prefilter_sky`): for every reflection direction r, with n = v = r,
+
+      P(r) = integral L_sky(l) w(l) dl / integral w(l) dl,   w(l) = D(r . h) (r . l) / (4 (h . l)),
+      h = normalize(r + l),
+
+  the sky averaged over the Beckmann lobe of roughness m around r (D's distribution of half vectors
+  carried to light directions, Jacobian 1 / (4 h.l), weighted by the cosine): a lat-long image in the
+  layout of :func:`scenes.sky.envmap_directions`; the sky is black below the horizon (the ground's
+  reflection is left out of the specular term);
+* the lobe's directional albedo (:func:`specular_albedo_table`): ``E(mu_v) = integral f(l, v) (n.l) dl``
+  for the shader's very D, F (dielectric, relative index eta) and G, tabulated over mu_v = n . v.
+
+The shader adds ``E(n.v) P(reflect(-v, n))`` to the leaf's front-side reflected radiance
+(``lib/sky_specular.glsl``; :func:`sky_specular` is its NumPy twin). The split is exact for a constant
+sky; tests/test_sky_specular.py measures it against a brute-force integration of the full product.
+
+References
+----------
+* B. Karis, "Real Shading in Unreal Engine 4", SIGGRAPH 2013 course notes (split-sum prefiltering).
+* A. J. Preetham, P. Shirley, B. Smits, "A Practical Analytic Model for Daylight", SIGGRAPH 1999.
+* Kusternig 2009, diploma thesis, sections 3.3.3 (Cook-Torrance leaf specular) and 6.3.5 (the sky).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from scenes.errors import CanopyError
+
+__all__ = ["prefilter_sky", "specular_albedo_table", "sky_specular", "lobe_weight", "latlong_lookup",
+           "TABLE_SIZE"]
+
+#: entries of the directional-albedo table over mu_v in [0, 1] (``(i + 0.5) / TABLE_SIZE``)
+TABLE_SIZE = 32
+
+
+def _beckmann(nh, m):
+    c2 = np.clip(nh, 1e-6, 1.0) ** 2
+    return np.exp((c2 - 1.0) / (m * m * c2)) / (math.pi * m * m * c2 * c2)
+
+
+def _fresnel(c, eta):
+    c = np.asarray(c, np.float64)
+    s2 = (1.0 - c * c) / (eta * eta)
+    ct = np.sqrt(np.maximum(1.0 - s2, 0.0))
+    rs = (c - eta * ct) / (c + eta * ct)
+    rp = (eta * c - ct) / (eta * c + ct)
+    return np.where(s2 >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
+
+
+def lobe_weight(r: np.ndarray, l: np.ndarray, m: float) -> np.ndarray:
+    """``w(l) = D(r.h) (r.l) / (4 h.l)`` for unit r (..., 3) and l (..., 3); 0 where r . l <= 0."""
+    h = r + l
+    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
+    rl = np.einsum("...i,...i->...", r, l)
+    hl = np.maximum(np.einsum("...i,...i->...", h, l), 1e-6)
+    return np.where(rl > 0.0, _beckmann(np.einsum("...i,...i->...", r, h), m) * rl / (4.0 * hl), 0.0)
+
+
+def _source(sun_direction, turbidity: float, scale: float, width: int):
+    """Sky radiance at the centres of a ``width`` x ``width / 2`` equal-angle grid and the texels'
+    solid angles: ``(dirs (N, 3), L (N, 3), dOmega (N,))``."""
+    from scenes.sky import sky_radiance_rgb
+
+    h = width // 2
+    theta = (np.arange(h) + 0.5) * math.pi / h
+    phi = (np.arange(width) + 0.5) * 2.0 * math.pi / width
+    st, ct = np.sin(theta)[:, None], np.cos(theta)[:, None]
+    d = np.stack([st * np.sin(phi)[None, :], np.broadcast_to(ct, (h, width)), -st * np.cos(phi)[None, :]], -1)
+    d = d.reshape(-1, 3)
+    L = scale * np.asarray(sky_radiance_rgb(d, np.asarray(sun_direction, np.float64), turbidity), np.float64)
+    L = np.where(d[:, 1:2] > 0.0, L, 0.0)
+    omega = np.broadcast_to((math.pi / h) * (2.0 * math.pi / width) * st, (h, width)).reshape(-1)
+    return d, L, omega
+
+
+def prefilter_sky(sun_direction, turbidity: float, roughness: float, *, scale: float = 1.0, width: int = 64,
+                  source_width: int = 256) -> np.ndarray:
+    """``P(r)`` (module docstring) as an ``H x W x 3`` float32 lat-long image (``H = W / 2``), texel (j, i)
+    at the direction of :func:`scenes.sky.envmap_directions` (row 0 the zenith); W m^-2 sr^-1.
+
+    The integral is a sum over a ``source_width`` x ``source_width / 2`` equal-angle grid of the
+    analytic Preetham sky (:func:`scenes.sky.sky_radiance_rgb` times ``scale``), each texel weighted by
+    its solid angle; the lobe must span a few source texels (``roughness >= 0.05`` at the default
+    256 x 128, 1.4 degrees per texel)."""
+    from scenes.sky import envmap_directions
+
+    if not (math.isfinite(roughness) and 0.05 <= roughness <= 1.0):
+        raise CanopyError(f"sky prefilter: roughness {roughness} must lie in [0.05, 1] (Beckmann m)")
+    if not (isinstance(width, int) and width >= 8 and width % 4 == 0):
+        raise CanopyError(f"sky prefilter: width {width}: a multiple of 4, at least 8")
+    dirs, L, omega = _source(sun_direction, float(turbidity), float(scale), int(source_width))
+    out_dirs, _, _ = envmap_directions(width)
+    r = out_dirs.reshape(-1, 3)
+    result = np.empty((len(r), 3))
+    for s in range(0, len(r), 64):
+        w = lobe_weight(r[s:s + 64, None, :], dirs[None, :, :], float(roughness)) * omega[None, :]
+        result[s:s + 64] = (w @ L) / np.maximum(w.sum(axis=1, keepdims=True), 1e-30)
+    return result.reshape(width // 2, width, 3).astype(np.float32)
+
+
+def specular_albedo_table(roughness: float, eta: float, *, n: int = TABLE_SIZE, quadrature: int = 256) -> np.ndarray:
+    """``E(mu_v) = integral f(l, v) (n . l) dl`` of the shader's Cook-Torrance BRDF (Beckmann D, the
+    dielectric Fresnel F at v.h, V-cavity G) at ``mu_v = (i + 0.5) / n``, i = 0..n-1: (n,) float32.
+    Midpoint quadrature over the hemisphere in (cos theta_l, phi_l), ``quadrature`` x ``2 quadrature``."""
+    mu_l = (np.arange(quadrature) + 0.5) / quadrature
+    phi = (np.arange(2 * quadrature) + 0.5) * math.pi / quadrature
+    sl = np.sqrt(1.0 - mu_l ** 2)
+    l = np.stack([sl[:, None] * np.cos(phi)[None, :], sl[:, None] * np.sin(phi)[None, :],
+                  np.broadcast_to(mu_l[:, None], (quadrature, 2 * quadrature))], -1).reshape(-1, 3)
+    d_omega = (1.0 / quadrature) * (math.pi / quadrature)     # d(cos theta) d(phi)
+    out = np.empty(n)
+    for i in range(n):
+        mv = (i + 0.5) / n
+        v = np.array([math.sqrt(1.0 - mv * mv), 0.0, mv])
+        h = l + v
+        h /= np.linalg.norm(h, axis=1, keepdims=True)
+        nh, vh, nl = h[:, 2], np.maximum(h @ v, 1e-6), l[:, 2]
+        g = np.minimum(1.0, np.minimum(2.0 * nh * mv / vh, 2.0 * nh * nl / vh))
+        f = _beckmann(nh, roughness) * _fresnel(vh, eta) * g / (4.0 * nl * mv)
+        out[i] = float((f * nl).sum() * d_omega)
+    return out.astype(np.float32)
+
+
+def latlong_lookup(image: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Bilinear lookup of a lat-long image (the :func:`scenes.sky.envmap_directions` layout: column i at
+    ``u = (i + 0.5) / W``, periodic; row j at ``v = j / (H - 1)``, clamped) at unit directions (..., 3):
+    what the shader's ``texture()`` with ``repeat_x`` does."""
+    d = np.asarray(d, np.float64)
+    h, w = image.shape[:2]
+    u = (np.arctan2(d[..., 0], -d[..., 2]) / (2.0 * math.pi)) % 1.0
+    v = np.arccos(np.clip(d[..., 1], -1.0, 1.0)) / math.pi
+    x = u * w - 0.5
+    y = v * (h - 1)
+    x0 = np.floor(x)
+    fx = x - x0
+    y0 = np.clip(np.floor(y), 0, h - 2)
+    fy = np.clip(y - y0, 0.0, 1.0)
+    i0, i1 = x0.astype(int) % w, (x0.astype(int) + 1) % w
+    j0 = y0.astype(int)
+    img = np.asarray(image, np.float64)
+    top = img[j0, i0] * (1 - fx)[..., None] + img[j0, i1] * fx[..., None]
+    bot = img[j0 + 1, i0] * (1 - fx)[..., None] + img[j0 + 1, i1] * fx[..., None]
+    return top * (1 - fy)[..., None] + bot * fy[..., None]
+
+
+def sky_specular(n, v, prefiltered: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """The NumPy twin of ``lib/sky_specular.glsl``: ``E(n.v) P(reflect(-v, n))`` (..., 3), zero where
+    n . v <= 0; ``E`` interpolated linearly in the table (clamped at its end entries)."""
+    n = np.asarray(n, np.float64)
+    v = np.asarray(v, np.float64)
+    nv = np.einsum("...i,...i->...", n, v)
+    r = 2.0 * nv[..., None] * n - v
+    k = len(table)
+    e = np.interp(nv, (np.arange(k) + 0.5) / k, np.asarray(table, np.float64))
+    return np.where((nv > 0.0)[..., None], e[..., None] * latlong_lookup(prefiltered, r), 0.0)
