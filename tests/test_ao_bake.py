@@ -360,3 +360,49 @@ def test_needs_a_variant():
             "try:\n    bake_ao(m, m, None)\nexcept CanopyError as e:\n    print('ERR', e)\n")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert "ERR" in out.stdout and "scenes.mitsuba_variant.activate()" in out.stdout, out.stderr
+
+
+# ----------------------------------------------------------------------------------------------------
+# the ground as a reflecting occluder
+
+
+def test_ground_under_an_opaque_disk(mitsuba_variant):
+    """The ground's own vertices are ray sources: under a coaxial opaque disk, AO = 1 - a^2 / (a^2 + h^2)."""
+    from realtime.bake.ao import bake_ao_detail
+
+    a, h, rays = 1.0, 2.0, 16384
+    ground = grid(4.0, 4)
+    bake = bake_ao_detail(disk(a, h), empty_mesh(), None, rays=rays, bounces=1, ground=ground)
+    blocked = polygon_disk_fraction(a, h)
+    np.testing.assert_allclose(bake.ground[centre_vertex(ground)], 1.0 - blocked, atol=mc_tolerance(blocked, rays))
+    assert bake.ground.shape == (ground.vertex_count, 3)
+
+
+def test_ground_reflects_onto_a_downward_face(mitsuba_variant):
+    """A small downward plate at height h over a ground square of half-size H: one bounce sees the sky
+    only past the ground's edge, 1 - F (F: the point-to-square form factor); the second bounce adds
+    rho_g F times the ground's own AO, which the small plate barely lowers (F_plate < 0.3 %)."""
+    from realtime.bake.ao import bake_ao_detail
+
+    h, half, rho, rays = 1.0, 2.0, np.array([0.3, 0.2, 0.1]), 16384
+    plate = disk(0.05, h, segments=16)
+    ground = grid(half, 16)
+    f = rectangle_form_factor(-half, half, -half, half, h)
+    one = bake_ao_detail(plate, empty_mesh(), None, rays=rays, bounces=1, ground=ground, ground_albedo=rho)
+    two = bake_ao_detail(plate, empty_mesh(), None, rays=rays, bounces=2, ground=ground, ground_albedo=rho)
+    c = centre_vertex(plate, (0.0, h, 0.0))
+    np.testing.assert_allclose(one.branches[c], 1.0 - f, atol=mc_tolerance(f, rays))
+    g_mean = float(one.ground.mean())    # close to 1; the estimator uses the interpolated ground AO
+    assert 0.99 < g_mean <= 1.0
+    np.testing.assert_allclose(two.branches[c], 1.0 - f + rho * f * g_mean, atol=mc_tolerance(f, rays) + 0.01)
+    # without the ground the plate's downward hemisphere is open sky
+    none = bake_ao_detail(plate, empty_mesh(), None, rays=64, bounces=1)
+    np.testing.assert_array_equal(none.branches, 1.0)
+    assert none.ground.shape == (0, 3)
+
+
+def test_ground_albedo_checked(mitsuba_variant):
+    from realtime.bake.ao import bake_ao_detail
+
+    with pytest.raises(CanopyError, match="ground_albedo"):
+        bake_ao_detail(disk(1.0, 1.0), empty_mesh(), None, rays=4, ground=grid(2.0, 2), ground_albedo=1.2)
