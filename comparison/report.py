@@ -127,6 +127,18 @@ transform on tree-dense-ci. Failures: {e('; '.join(anim['failures']) or 'none')}
 covered pixels, {vis['shadowed_fraction_reference']:.1%} of them in shadow in the reference): the share of pixels one
 calls lit and the other shadowed. Threshold: {e(json.dumps(vis['thresholds']))}.</p>
 <table><tr><th>filter</th><th>size</th><th>pixels wrong</th><th>mean |visibility error|</th></tr>{rows}</table></div>""")
+    gsh = data.get("ground_shadow")
+    if gsh:
+        status = "<span class=pass>pass</span>" if gsh["passed"] else "<span class=fail>FAIL</span>"
+        rows = "".join(f"<tr><td>{e(r['filter'])}</td><td class=num>{r['size']}</td><td class=num>{r['wrong_fraction']:.4f}</td>"
+                       f"<td class=num>{r['mean_abs_visibility_error']:.4f}</td></tr>" for r in gsh["rows"])
+        figs = "".join(f"<figure><img src='{e(p)}' style='max-width:100%'></figure>" for p in gsh.get("images", {}).values())
+        parts.append(f"""<div class=exp id=ground-shadow><h2>leaf shadows on the ground — {status}</h2>
+<p>Thesis section 6.3.4: the leaves' shadows on the ground, the shadow map against ray-traced shadows
+({e(gsh['scene'])}, camera {e(gsh['camera'])}, {gsh['pixels']} ground pixels,
+{gsh['shadowed_fraction_reference']:.1%} of them in shadow in the reference): the share of pixels one calls lit
+and the other shadowed. Threshold: {e(json.dumps(gsh['thresholds']))}.</p>
+<table><tr><th>filter</th><th>size</th><th>pixels wrong</th><th>mean |visibility error|</th></tr>{rows}</table>{figs}</div>""")
     aop = data.get("ao_probes")
     if aop:
         status = "<span class=pass>pass</span>" if aop["passed"] else "<span class=fail>FAIL</span>"

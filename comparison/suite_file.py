@@ -9,7 +9,7 @@ one to start your own. A suite file::
     name = "my-trees"
     description = "Our oak against the path tracer."
     alpha = 0.01                        # family-wise level of the noise-aware test
-    sections = ["animation"]            # optional report sections: animation, visibility, ao_probes
+    sections = ["animation"]            # optional report sections: animation, visibility, ao_probes, ground_shadow
     leaf_study = "quick"                # optional: the leaf study (comparison.leaf_study.STUDIES)
 
     [thresholds.trees]                  # named threshold sets; each metric takes min and/or max
@@ -55,7 +55,7 @@ __all__ = ["FORMAT_VERSION", "SECTIONS", "load_suite", "suite_from_toml", "suite
 
 FORMAT_VERSION = 1
 #: optional report sections a suite may switch on (Suite attributes)
-SECTIONS = ("animation", "visibility", "ao_probes")
+SECTIONS = ("animation", "visibility", "ao_probes", "ground_shadow")
 _SUITE_KEYS = {"name", "description", "alpha", "sections", "leaf_study"}
 _EXPERIMENT_INTS = {"spp": 2, "passes": 2, "width": 1, "height": 1, "supersample": 1, "seed": 0}
 _EXPERIMENT_KEYS = {"name", "scene", "camera", "description", "thresholds", "render", "reference", "params",

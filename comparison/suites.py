@@ -102,6 +102,8 @@ class Suite:
     visibility: bool = False
     #: include the AO-against-probes section (comparison.ao_probe)
     ao_probes: bool = False
+    #: include the leaf-shadows-on-the-ground section (comparison.ground_shadow)
+    ground_shadow: bool = False
     #: the leaf experiment's settings (comparison.leaf_study.STUDIES key), or None
     leaf_study: str | None = None
     #: family-wise level of the noise-aware test (comparison.metrics.noise), Mitsuba's 0.01 by default

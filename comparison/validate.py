@@ -65,11 +65,13 @@ class SuiteResult:
     animation: dict | None = None
     visibility: dict | None = None
     ao_probes: dict | None = None
+    ground_shadow: dict | None = None
     leaf: dict | None = None
 
     @property
     def passed(self) -> bool:
-        sections = [s for s in (self.animation, self.visibility, self.ao_probes, self.leaf) if s is not None]
+        sections = [s for s in (self.animation, self.visibility, self.ao_probes, self.ground_shadow, self.leaf)
+                    if s is not None]
         return all(e.passed for e in self.experiments) and all(s["passed"] for s in sections)
 
     def to_json(self) -> dict:
@@ -94,6 +96,7 @@ class SuiteResult:
             **({"animation": self.animation} if self.animation is not None else {}),
             **({"visibility": self.visibility} if self.visibility is not None else {}),
             **({"ao_probes": self.ao_probes} if self.ao_probes is not None else {}),
+            **({"ground_shadow": self.ground_shadow} if self.ground_shadow is not None else {}),
             **({"leaf": self.leaf} if self.leaf is not None else {}),
         }
 
@@ -408,6 +411,21 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
         table["failures"] = [] if table["passed"] else [f"poisson12@2048 wrong_fraction = {default['wrong_fraction']:.4g} (needs <= 0.08)"]
         result.visibility = table
         result.timings_s["visibility"] = time.perf_counter() - t0
+    if suite.ground_shadow and not only:
+        from comparison.ground_shadow import GROUND_SHADOW_MAX_WRONG, ground_shadow_table
+
+        t0 = time.perf_counter()
+        with console.status("leaf shadows on the ground: shadow map against ray-traced visibility"):
+            table = ground_shadow_table(out_dir=out_dir)
+        default = next(r for r in table["rows"] if r["filter"] == "poisson12" and r["size"] == 2048)
+        bound = GROUND_SHADOW_MAX_WRONG
+        table["thresholds"] = {"poisson12@2048 wrong_fraction": {"max": bound}}
+        table["passed"] = default["wrong_fraction"] <= bound and table["pixels"] > 0
+        table["failures"] = [] if table["passed"] else [
+            f"poisson12@2048 wrong_fraction = {default['wrong_fraction']:.4g} (needs <= {bound}) on {table['pixels']} "
+            f"ground pixels"]
+        result.ground_shadow = table
+        result.timings_s["ground_shadow"] = time.perf_counter() - t0
     if suite.leaf_study and (not only or "leaf".startswith(only)):
         from comparison.leaf_study import STUDIES, leaf_section
 

@@ -54,13 +54,15 @@ def max_seed(passes: int) -> int:
 def render_reference(scene: Scene, *, camera: str | None = None, spp: int = 256, passes: int = 16,
                      seed: int = 0, textures: LeafTextureSet | None = None, translucency: bool = True,
                      max_depth: int = 8, sky: bool = True, leaf_model: str = "lambert", bark_textures=None,
-                     progress: Callable[[int, int], None] | None = None) -> ReferenceImage:
+                     progress: Callable[[int, int], None] | None = None, ground: bool = True,
+                     ground_textures=None) -> ReferenceImage:
     """Render ``scene`` with the active Mitsuba variant (:func:`reference.variant.activate` first).
 
     ``max_depth = 2`` renders direct lighting only; ``sky = False`` leaves the sky out (sun only);
     ``leaf_model``: ``"lambert"`` (the foundation's leaf) or ``"thesis"`` (back albedo on the back,
     Cook-Torrance layer on the front; :func:`reference.scene_dict.leaf_bsdf`). ``bark_textures``
-    replaces the scene's bark set (a :class:`scenes.bark.BarkTextureSet`).
+    replaces the scene's bark set (a :class:`scenes.bark.BarkTextureSet`); ``ground = False`` leaves the
+    scene's ground out, ``ground_textures`` replaces its texture set (same layout).
     ``progress(done, total)`` is called after each pass.
     """
     from reference.scene_dict import mitsuba_scene_dict
@@ -79,7 +81,8 @@ def render_reference(scene: Scene, *, camera: str | None = None, spp: int = 256,
     t0 = time.perf_counter()
     mscene = mi.load_dict(mitsuba_scene_dict(scene, camera=camera, textures=textures, translucency=translucency,
                                              max_depth=max_depth, sky=sky, leaf_model=leaf_model,
-                                             bark_textures=bark_textures))
+                                             bark_textures=bark_textures, ground=ground,
+                                             ground_textures=ground_textures))
     per_pass = [spp // passes + (1 if k < spp % passes else 0) for k in range(passes)]
     images = []
     # the directly seen sky is hidden in the render (alpha = coverage) and composited back exactly;

@@ -192,9 +192,10 @@ def sky_emitters(scene: Scene) -> dict:
 def mitsuba_scene_dict(scene: Scene, *, camera: str | None = None, textures: LeafTextureSet | None = None,
                        max_depth: int = 8, translucency: bool = True, sky: bool = True,
                        bark_textures: BarkTextureSet | None = None, leaf_model: str = "lambert",
-                       ground: bool = True) -> dict:
+                       ground: bool = True, ground_textures: BarkTextureSet | None = None) -> dict:
     """The Mitsuba scene. ``max_depth = 2`` gives direct lighting only; ``sky = False`` drops the sky;
-    ``ground = False`` leaves the scene's ground out (the before/after measurements);
+    ``ground = False`` leaves the scene's ground out (the before/after measurements), ``ground_textures``
+    replaces its texture set;
     ``textures`` / ``bark_textures`` replace the scene's leaf / bark texture sets; ``leaf_model``:
     :func:`leaf_bsdf`'s ``"lambert"`` or ``"thesis"`` (the scene's leaf material,
     :meth:`scenes.scene.Scene.leaf_material`)."""
@@ -231,7 +232,8 @@ def mitsuba_scene_dict(scene: Scene, *, camera: str | None = None, textures: Lea
         d.pop("sun")  # sunsky has its own sun
         d["integrator"]["hide_emitters"] = False  # no closed form to composite it back
     if ground and scene.ground is not None:
-        d["ground"] = mitsuba_mesh(scene.ground_mesh(), bark_bsdf(scene.ground_texture_set()), name="ground")
+        d["ground"] = mitsuba_mesh(scene.ground_mesh(), bark_bsdf(ground_textures or scene.ground_texture_set()),
+                                   name="ground")
     for i, asset in enumerate(scene_assets(scene)):
         shapes = {}
         if asset.branches.triangle_count:

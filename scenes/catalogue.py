@@ -117,14 +117,34 @@ def tree_ground(size: float = TREE_GROUND_SIZE, *, cells: int = 96) -> GroundSpe
     return GroundSpec(size=size, cells=cells, texture=GroundTextureSpec(species="meadow", seed=1, resolution=512))
 
 
+def ground_shadow_camera(lo: np.ndarray, hi: np.ndarray, sun: Sun, *, width: int = 512, height: int = 512) -> Camera:
+    """The ``ground-shadow`` camera of a tree with bounds ``lo``..``hi``: it looks down at 35 degrees onto the
+    ground where the crown's shadow falls (the crown centre projected along the sun onto y = 0), from the
+    side away from the tree, so that the ground in front of it is not hidden by the crown (thesis section
+    6.3.4: the leaves' shadows on the ground)."""
+    centre = 0.5 * (lo + hi)
+    crown = np.array([centre[0], lo[1] + 0.65 * (hi[1] - lo[1]), centre[2]])
+    s = sun.unit_direction()
+    shadow = crown - s * (crown[1] / s[1])            # where the ray from the crown centre meets y = 0
+    away = np.array([shadow[0] - centre[0], 0.0, shadow[2] - centre[2]])
+    away /= max(np.linalg.norm(away), 1e-9)
+    radius = 0.5 * float(max(hi[0] - lo[0], hi[2] - lo[2]))
+    dist = 2.2 * radius + 2.0
+    position = shadow + away * dist * np.cos(np.radians(35.0)) + np.array([0.0, dist * np.sin(np.radians(35.0)), 0.0])
+    return Camera(position=tuple(map(float, position)), target=tuple(map(float, shadow)), up=(0.0, 1.0, 0.0),
+                  fov_y_deg=50.0, width=width, height=height)
+
+
 def _tree_scene(tree: str, *, name: str | None = None, description: str = "") -> Scene:
     from scenes.assets import load_tree
 
     asset = load_tree(tree)
     lo, hi = asset.bbox()
+    cameras = _tree_cameras(lo, hi)
+    cameras["ground-shadow"] = ground_shadow_camera(lo, hi, _TREE_SUN)
     return Scene(name=name or tree, description=description or f"One generated tree ({tree}) on a meadow under "
                  f"the Preetham sky.",
-                 cameras=_tree_cameras(lo, hi), default_camera="far", sun=_TREE_SUN, sky=_TREE_SKY,
+                 cameras=cameras, default_camera="far", sun=_TREE_SUN, sky=_TREE_SKY,
                  trees=[TreeInstance(tree=tree)], bark_textures=_bark(tree), ground=tree_ground(),
                  leaf_textures=TextureSetSpec(procedural=True, species=asset.leaf_texture, seed=1, resolution=1024)).validate()
 
