@@ -93,14 +93,18 @@ def shade_leaf(*, normal, tangent, world, camera_pos, sun_dir, sun_irradiance, v
                front_albedo, back_albedo, front_normal, back_normal, front_translucency, back_translucency,
                hl2_front_lit, hl2_back_lit, tint_front, tint_back, roughness, ior,
                sky_model: int = 0, sky_radiance=(0.0, 0.0, 0.0), ao_front=1.0, ao_back=1.0,
-               translucency_enabled: bool = True, translucency_model: str = "hl2", params=None) -> np.ndarray:
+               translucency_enabled: bool = True, translucency_model: str = "hl2", params=None,
+               sky_specular=None) -> np.ndarray:
     """Radiance (P, 3) of P fragments. Geometry: ``normal`` (P, 3) interpolated front normal, ``tangent``
     (P, 4), ``world`` (P, 3). Texture samples at each fragment's uv: ``*_albedo`` / ``*_normal`` /
     ``*_translucency`` (P, 3) (normals as stored, signed, not necessarily unit), ``hl2_*_lit`` (P, 3, 3):
     [fragment, basis i, RGB], ``tint_*`` (P, 3). ``visibility``: the shadow-map factor (scalar or (P,)).
     ``params``: a :class:`realtime.params.ShadingParams` (None: the defaults): the translucency factor on
     all transmitted light, the roughness scale (m clamped to [1e-3, 1]) and the ambient of
-    :func:`ambient_irradiance`; ``roughness`` is the material's."""
+    :func:`ambient_irradiance`; ``roughness`` is the material's. ``sky_specular``: ``(prefiltered, table)``
+    of :mod:`realtime.bake.sky_specular` (baked at the scaled roughness) to add the sky's Cook-Torrance
+    reflection on the front side, ``AO_front^k s_sky E(n.v) P(reflect(-v, n))`` (``lib/sky_specular.glsl``),
+    or None (off)."""
     from realtime.params import ShadingParams
 
     p = params or ShadingParams()
@@ -146,7 +150,14 @@ def shade_leaf(*, normal, tangent, world, camera_pos, sun_dir, sun_irradiance, v
                indirect_sun=p.indirect_sun)
     E_view = ambient_irradiance(Ns, np.where(fr, aof, aob), sun_irradiance, **amb)
     E_other = ambient_irradiance(-Ns, np.where(fr, aob, aof), sun_irradiance, **amb)
-    return direct + (R * E_view + Tr * tscale * E_other) / np.pi
+    out = direct + (R * E_view + Tr * tscale * E_other) / np.pi
+    if sky_specular is not None:
+        from realtime.bake.sky_specular import sky_specular as _sky_spec
+
+        prefiltered, table = sky_specular
+        occlusion = np.maximum(aof, 1e-6) ** float(p.ao_strength) * float(p.sky_scale)
+        out = out + np.where(fr, occlusion * _sky_spec(n, V, prefiltered, table), 0.0)
+    return out
 
 
 def hl2_maps(textures, material, mode: str = "510nm", *, directions: int = 128) -> dict[str, np.ndarray]:
