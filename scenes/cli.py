@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-app = typer.Typer(help="Scenes: the assets both renderers draw (leaves, branches, trees, groves).",
+app = typer.Typer(help="Scenes: the assets both renderers draw (leaves, branches, trees, groves, forests, ground).",
                   no_args_is_help=True)
 
 _NAME = typer.Argument(..., help="scene name (see 'canopy scene list') or path to a scene .toml")
@@ -20,7 +20,9 @@ def list_scenes() -> None:
     from scenes.catalogue import _BUILDERS, scene_names
 
     for name in scene_names():
-        doc = {"grove": "grove or grove-N: an N x N grid of tree instances (default 3)"}.get(name)
+        doc = {"grove": "grove or grove-N: an N x N grid of tree instances (default 3)",
+               "forest": "forest or forest-N: N trees of both species, Poisson-disk placed on a forest floor "
+                         "(default 100)"}.get(name)
         if doc is None:
             scene = _BUILDERS[name]()
             doc = f"cameras: {', '.join(scene.cameras)} — {scene.description}"
@@ -40,8 +42,12 @@ def build(name: str = _NAME) -> None:
     texture_set_for(scene.leaf_textures, scene.base_dir)
     if info["branches"]:
         scene.bark_texture_set()
+    ground = ""
+    if scene.ground is not None:
+        scene.ground_texture_set()
+        ground = f", ground {scene.ground.size:g} m ({info['ground']['triangles']} triangles)"
     typer.echo(f"{scene.name}: {info['triangles']} triangles, {info['vertices']} vertices, {info['leaves']} leaves, "
-               f"{info['branches']} branches {info['branches_per_level']}, {info['instances']} instance(s) "
+               f"{info['branches']} branches {info['branches_per_level']}, {info['instances']} instance(s){ground} "
                f"in {time.perf_counter() - t0:.2f} s")
 
 
