@@ -247,7 +247,7 @@ def _reference_options() -> dict[str, object]:
 
     from reference.render import render_reference
 
-    skip = {"scene", "camera", "spp", "passes", "seed", "textures", "progress", "bark_textures"}
+    skip = {"scene", "camera", "spp", "passes", "seed", "textures", "progress", "bark_textures", "ground_textures"}
     return {n: p.default for n, p in inspect.signature(render_reference).parameters.items()
             if n not in skip and p.kind is inspect.Parameter.KEYWORD_ONLY}
 

@@ -38,7 +38,7 @@ import numpy as np
 
 from scenes.errors import CanopyError
 
-__all__ = ["prefilter_sky", "specular_albedo_table", "sky_specular", "lobe_weight", "latlong_lookup",
+__all__ = ["prefilter_sky", "specular_albedo_table", "sky_specular", "sky_specular_maps", "lobe_weight", "latlong_lookup",
            "TABLE_SIZE"]
 
 #: entries of the directional-albedo table over mu_v in [0, 1] (``(i + 0.5) / TABLE_SIZE``)
@@ -165,3 +165,27 @@ def sky_specular(n, v, prefiltered: np.ndarray, table: np.ndarray) -> np.ndarray
     k = len(table)
     e = np.interp(nv, (np.arange(k) + 0.5) / k, np.asarray(table, np.float64))
     return np.where((nv > 0.0)[..., None], e[..., None] * latlong_lookup(prefiltered, r), 0.0)
+
+
+def sky_specular_maps(scene, roughness: float, ior: float, *, width: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """``(prefiltered (H, W, 3), table (TABLE_SIZE,))`` of a scene's sky for a leaf of Beckmann ``roughness``
+    and index ``ior`` (cached by content): the Preetham sky prefiltered by :func:`prefilter_sky` (scaled by
+    ``sky.scale``), or, for a constant sky, that constant (its prefiltered value is the constant itself).
+    The roughness is clamped to [0.05, 1], the range the prefilter's grid resolves."""
+    from scenes.cache import cache_key, cached_arrays
+
+    m = float(min(max(roughness, 0.05), 1.0))
+    table_key = cache_key("spec-albedo", m, float(ior), TABLE_SIZE)
+    table = cached_arrays("sky-specular", f"albedo-{table_key}",
+                          lambda: {"table": specular_albedo_table(m, float(ior))})[0]["table"]
+    sky = scene.sky
+    if sky.model == "constant":
+        prefiltered = np.broadcast_to(np.asarray(sky.radiance, np.float32), (width // 2, width, 3)).copy()
+    elif sky.model == "preetham":
+        sun = tuple(round(float(x), 9) for x in scene.sun.unit_direction())
+        key = cache_key("sky-prefilter", sun, float(sky.turbidity), float(sky.scale), m, width)
+        prefiltered = cached_arrays("sky-specular", f"prefilter-{key}", lambda: {
+            "rgb": prefilter_sky(sun, sky.turbidity, m, scale=sky.scale, width=width)})[0]["rgb"]
+    else:
+        raise CanopyError(f"sky model '{sky.model}' has no real-time specular term; use 'preetham' or 'constant'")
+    return np.asarray(prefiltered, np.float32), np.asarray(table, np.float32)
