@@ -53,7 +53,7 @@ __all__ = ["GroundSpec", "GroundTextureSpec", "GROUND_SPECIES", "GROUND_ALBEDO",
            "ground_height", "ground_normal", "ground_mesh", "generate_ground_textures", "ground_textures_for",
            "load_ground_textures", "ground_info"]
 
-GROUND_GENERATOR_VERSION = 1
+GROUND_GENERATOR_VERSION = 2
 GROUND_SPECIES = ("meadow", "forest-floor")
 
 _GRASS = (0.050, 0.095, 0.035)
@@ -218,23 +218,15 @@ def ground_mesh(spec: GroundSpec) -> Mesh:
 # textures
 
 def _periodic_noise(rng: np.random.Generator, n: int, sigma_texels: float) -> np.ndarray:
-    """Tileable Gaussian-filtered white noise (zero mean, unit std), correlation length ``sigma_texels``."""
-    white = rng.standard_normal((n, n))
-    spec = np.fft.rfft2(white)
-    fy = np.fft.fftfreq(n)[:, None]
-    fx = np.fft.rfftfreq(n)[None, :]
-    spec *= np.exp(-2.0 * np.pi ** 2 * sigma_texels ** 2 * (fy ** 2 + fx ** 2))
-    spec[0, 0] = 0.0
-    out = np.fft.irfft2(spec, s=(n, n))
-    return out / (out.std() + 1e-12)
+    """Tileable isotropic noise (:func:`scenes.procedural.noise`), correlation length ``sigma_texels``."""
+    from scenes.procedural import noise
 
-
-def _smooth(e0: float, e1: float, x: np.ndarray) -> np.ndarray:
-    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
+    return noise(rng, (n, n), sigma_texels, sigma_texels).astype(np.float64)
 
 
 def _cover_masks(rng, n: int, texel_mm: float, cover) -> np.ndarray:
+    from scenes.procedural import smoothstep
+
     """Soft masks (4, n, n) of grass, soil, litter and moss summing to 1, with each material's mean
     cover close to ``cover``: patches of noise thresholded at the matching quantile."""
     weights = np.zeros((4, n, n))
@@ -244,7 +236,7 @@ def _cover_masks(rng, n: int, texel_mm: float, cover) -> np.ndarray:
             continue
         field = _periodic_noise(rng, n, 120.0 / texel_mm) + 0.35 * _periodic_noise(rng, n, 25.0 / texel_mm)
         cut = np.quantile(field, 1.0 - frac)
-        w = _smooth(cut - 0.15, cut + 0.15, field) * remaining
+        w = smoothstep(cut - 0.15, cut + 0.15, field) * remaining
         weights[m] = w
         remaining = remaining - w
     weights[int(np.argmax(cover))] = remaining
@@ -259,7 +251,7 @@ def generate_ground_textures(*, seed: int = 1, resolution: int = 512, species: s
     Grass is a fine anisotropic blade noise, litter overlapping leaf-sized blobs, soil a smooth crumbly
     field, moss a soft cushion noise; the cover masks mix them (:data:`GROUND_SPECIES`)."""
     from scenes.bark import BarkTextureSet
-    from scenes.textures import normals_from_height
+    from scenes.procedural import normals_from_height, smoothstep
 
     if species not in GROUND_SPECIES:
         raise CanopyError(f"unknown ground species '{species}'; known: {', '.join(GROUND_SPECIES)}")
@@ -272,7 +264,7 @@ def generate_ground_textures(*, seed: int = 1, resolution: int = 512, species: s
     s = lambda mm: max(mm / texel, 0.6)   # noqa: E731 - correlation length in texels
     masks = _cover_masks(rng, n, texel, _COVER[species])
     blades = _periodic_noise(rng, n, s(2.0)) + 0.5 * _periodic_noise(rng, n, s(6.0))
-    litter = _smooth(0.2, 0.9, _periodic_noise(rng, n, s(18.0))) + 0.3 * _periodic_noise(rng, n, s(4.0))
+    litter = smoothstep(0.2, 0.9, _periodic_noise(rng, n, s(18.0))) + 0.3 * _periodic_noise(rng, n, s(4.0))
     crumbs = _periodic_noise(rng, n, s(8.0)) + 0.4 * _periodic_noise(rng, n, s(1.5))
     moss = _periodic_noise(rng, n, s(10.0))
     heights = np.stack([0.55 + 0.25 * blades, 0.2 + 0.08 * crumbs, 0.45 + 0.2 * litter, 0.5 + 0.15 * moss])
