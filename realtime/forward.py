@@ -14,6 +14,11 @@ Two passes per tree, each instanced over the tree's placements (thesis section 6
 Before them, the shadow pass (:mod:`realtime.shadow`) renders the sun's shadow map; both shaders
 scale the sun's irradiance by the filtered visibility.
 
+After them, the scene's ground (:mod:`scenes.ground`, :mod:`realtime.ground_draw`): the bark program with
+the ground's texture set, receiving the shadow map (the leaves' shadows on the ground, thesis section
+6.3.4) and the tree bake's ground AO. The thesis leaf shader adds the sky's reflection in its
+Cook-Torrance layer (:mod:`realtime.bake.sky_specular`, ``lib/sky_specular.glsl``).
+
 Both share ``forward.vert.glsl``. Output pixels average ``supersample`` x ``supersample`` sub-pixels
 (a box filter, like the reference's ``box`` reconstruction filter), so that edge coverage is an area
 integral on both sides rather than a point sample. Row 0 of the result is the top of the image.
@@ -83,6 +88,10 @@ class RenderOptions:
     params: the continuous knobs of the approximations, a :class:`realtime.params.ShadingParams`
         (None: the defaults, the thesis's model). When given, its shadow bias and filter radius replace
         those of ``shadows``. :meth:`SceneRenderer.set_params` changes them on a live renderer.
+    ground: draw the scene's ground (:mod:`scenes.ground`; scenes without one have none to draw); False
+        also bakes the trees' AO without it (the before/after measurements).
+    sky_specular: the thesis leaf shader's Cook-Torrance layer also reflects the sky (the prefiltered
+        environment of :mod:`realtime.bake.sky_specular`); False: the sun only.
     """
 
     supersample: int = 4
@@ -106,6 +115,8 @@ class RenderOptions:
     translucency_model: str = "hl2"
     bark_shader: str = "parallax"
     params: object | None = None
+    ground: bool = True
+    sky_specular: bool = True
 
     def validate(self) -> "RenderOptions":
         """Raise :class:`CanopyError` for an unknown mode or a wrong type; returns ``self``."""
@@ -188,8 +199,11 @@ class MeshDraw:
     uvs: np.ndarray          # the uvs uploaded (flipped with ``flip_v``)
 
 
-#: texture units of the bark maps (leaf maps: 0, 1 and 8-15; shadow map: 2-4; animation: 5-7)
+#: texture units of the bark maps (leaf maps: 0, 1 and 8-15; shadow map: 2-4; animation: 5-7; the ground
+#: draws its maps on these units too)
 BARK_UNITS = {"u_bark_albedo_map": 16, "u_bark_normal": 17, "u_bark_height": 18}
+#: texture unit of the prefiltered sky of the leaf's specular term (lib/sky_specular.glsl)
+SKY_SPECULAR_UNIT = 19
 
 
 def _texture(ctx, image: np.ndarray, *, alpha_cutoff: float | None = None, repeat: bool = False):
@@ -236,7 +250,8 @@ class SceneRenderer:
     own framebuffer; :func:`render_scene` is the one-shot wrapper."""
 
     def __init__(self, scene: Scene, *, textures: LeafTextureSet | None = None,
-                 bark_textures: BarkTextureSet | None = None, options: RenderOptions | None = None, ctx=None):
+                 bark_textures: BarkTextureSet | None = None, options: RenderOptions | None = None, ctx=None,
+                 ground_textures: BarkTextureSet | None = None):
         self.scene = scene
         self.options = options = (options or RenderOptions()).validate()
         self.ctx = ctx = ctx or get_context()
@@ -275,6 +290,14 @@ class SceneRenderer:
         self.shadow = ShadowPass(ctx, self._shadow_settings(), vertex_defines=self.vertex_defines)
         self.world_points = _world_points(self.assets)
         self._corners = np.concatenate([a.instance_corners() for a in self.assets])
+        self.ground = None
+        if options.ground and scene.ground is not None:
+            from realtime.ground_draw import GroundDraw
+
+            gtex = (ground_textures or scene.ground_texture_set()).validate("ground texture set")
+            mesh = scene.ground_mesh()
+            self.ground = GroundDraw(ctx, mesh, gtex, self._ground_ao(mesh.vertex_count), keep=self._keep)
+            self._corners = np.concatenate([self._corners, self.ground.corners])
         if options.animation is not None:
             # bent trees leave their rest-pose bounds: grow the shadow fit and the culling spheres by
             # a margin larger than the tip deflections the animation allows in practice
@@ -355,6 +378,42 @@ class SceneRenderer:
         self.thesis_uniforms.update(u_ior=float(self.material.ior),
                                     u_translucency_model=leaf_shading.TRANSLUCENCY_MODELS[opt.translucency_model])
         self.thesis_textures = {unit: self._keep(tex) for unit, (_, tex) in units.items()}
+        self.sky_specular = None     # (prefiltered, table) the shader reads
+        self._sky_specular_key = None
+        if opt.sky_specular and opt.sky and self.scene.sky.model in ("constant", "preetham"):
+            self._update_sky_specular()
+
+    def _sky_specular_roughness(self) -> float:
+        return float(min(max(self.material.roughness * self.params.roughness_scale, 1e-3), 1.0))
+
+    def _update_sky_specular(self) -> None:
+        """(Re)bake and upload the prefiltered sky when the sun, the sky or the roughness changed
+        (:func:`realtime.bake.sky_specular.sky_specular_maps`, cached by content)."""
+        import moderngl
+
+        from realtime.bake.sky_specular import sky_specular_maps
+
+        sky = self.scene.sky
+        m, ior = self._sky_specular_roughness(), float(self.material.ior)
+        key = (tuple(float(x) for x in self.scene.sun.unit_direction()), sky.model, float(sky.turbidity),
+               float(sky.scale), tuple(sky.radiance), m, ior)
+        if key == self._sky_specular_key:
+            return
+        prefiltered, table = sky_specular_maps(self.scene, m, ior)
+        h, w = prefiltered.shape[:2]
+        data = np.ascontiguousarray(prefiltered, np.float32).tobytes()   # row 0 = zenith, uploaded first
+        tex = self.thesis_textures.get(SKY_SPECULAR_UNIT)
+        if tex is None:
+            tex = self._keep(self.ctx.texture((w, h), 3, data, dtype="f4"))
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x, tex.repeat_y = True, False
+            self.thesis_textures[SKY_SPECULAR_UNIT] = tex
+        else:
+            tex.write(data)
+        self.sky_specular = (prefiltered, table)
+        self._sky_specular_key = key
+        self.thesis_uniforms.update(u_sky_specular=SKY_SPECULAR_UNIT, u_sky_specular_enabled=1,
+                                    u_spec_albedo=tuple(float(x) for x in table))
 
     def _hl2_material(self):
         """The leaf material of the HL2 bake: sigma_a and sigma_s scaled by ``hl2_sigma_scale`` (the bake
@@ -403,6 +462,10 @@ class SceneRenderer:
             for d in self.meshes:
                 ao_front, ao_back = self._ao(d.asset, self.textures, d.is_leaf, d.mesh.vertex_count)
                 d.vbo.write(_vertex_bytes(d.mesh.positions, d.mesh.normals, d.uvs, ao_front, ao_back))
+            if self.ground is not None:
+                self.ground.set_ao(self._ground_ao(self.ground.mesh.vertex_count))
+        if self.thesis and self.sky_specular is not None:
+            self._update_sky_specular()
         if "hl2" in changed and self.thesis:
             from realtime import leaf_shading
 
@@ -419,18 +482,36 @@ class SceneRenderer:
         (:func:`realtime.bake.cache.ao_for_params`)."""
         if not self.options.ao:
             return np.ones((n, 3), np.float32), np.ones((n, 3), np.float32)
-        from realtime.bake.cache import ao_for_params
+        ao = self._ao_bake(asset, textures)
+        if is_leaf:
+            return ao["leaves_front"], ao["leaves_back"]
+        return ao["branches"], ao["branches"]
+
+    def _ao_bake(self, asset, textures) -> dict:
+        """The asset's AO bake (:func:`realtime.bake.cache.ao_for_params`) with the scene's ground as a
+        reflecting occluder (:func:`realtime.bake.cache.bake_ground`) unless ``options.ground`` is off."""
+        from realtime.bake.cache import ao_for_params, bake_ground
 
         scales = (float(self.params.ao_leaf_albedo_scale), float(self.params.ao_bark_albedo_scale))
         key = (id(asset), scales)
         if key not in self._ao_cache:
+            ground, ground_albedo = bake_ground(self.scene, asset) if self.options.ground else (None, None)
             self._ao_cache[key] = ao_for_params(asset, textures, bark_albedo=self.bark_reflectance,
                                                 rays=self.options.ao_rays, bounces=self.options.ao_bounces,
-                                                leaf_albedo_scale=scales[0], bark_albedo_scale=scales[1])
-        ao = self._ao_cache[key]
-        if is_leaf:
-            return ao["leaves_front"], ao["leaves_back"]
-        return ao["branches"], ao["branches"]
+                                                leaf_albedo_scale=scales[0], bark_albedo_scale=scales[1],
+                                                ground=ground, ground_albedo=ground_albedo)
+        return self._ao_cache[key]
+
+    def _ground_ao(self, n: int) -> np.ndarray | None:
+        """The ground vertices' AO: the tree bake's ground term when the scene is one tree placed at the
+        origin (its bake's ground is the scene's, :func:`realtime.bake.cache.bake_ground`), else None (1)."""
+        if not self.options.ao:
+            return None
+        trees = [a for a in self.assets if a.instances and a.branches.triangle_count + a.leaves.triangle_count]
+        if len(trees) != 1 or len(trees[0].instances) != 1 or not np.allclose(trees[0].instances[0], np.eye(4)):
+            return None
+        ao = self._ao_bake(trees[0], self.textures).get("ground")
+        return ao if ao is not None and len(ao) == n else None
 
     def _keep(self, resource):
         self._resources.append(resource)
@@ -551,6 +632,8 @@ class SceneRenderer:
                     "u_bark_repeat": float(scene.bark_textures.repeat),
                     "u_bark_mode": BARK_MODES[options.bark_shader], **BARK_UNITS}
         if self.thesis:
+            if self.sky_specular is not None:
+                self._update_sky_specular()     # the viewer moves the sun
             uniforms.update(self.thesis_uniforms)
         uniforms.update(self.param_uniforms())
         for prog in (self.leaf_prog, self.bark_prog):
@@ -584,6 +667,8 @@ class SceneRenderer:
             if count == 0:
                 continue
             self.vao(prog, k, culled=count < d.instance_count).render(moderngl.TRIANGLES, instances=count)
+        if self.ground is not None:     # last: it rebinds the bark units and the bark's colour uniforms
+            self.ground.draw(self.bark_prog, BARK_UNITS)
         self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data))
 
     def release(self) -> None:
@@ -597,10 +682,12 @@ class SceneRenderer:
 
 
 def render_scene(scene: Scene, *, camera: str | None = None, textures: LeafTextureSet | None = None,
-                 bark_textures: BarkTextureSet | None = None, options: RenderOptions | None = None) -> np.ndarray:
+                 bark_textures: BarkTextureSet | None = None, options: RenderOptions | None = None,
+                 ground_textures: BarkTextureSet | None = None) -> np.ndarray:
     """Render ``scene`` from ``camera``; returns H x W x 4 float32 (linear RGB radiance W m^-2 sr^-1,
     coverage alpha: 1 where geometry covers the pixel, 0 where the sky shows). Row 0 is the top.
-    ``textures`` / ``bark_textures`` replace the scene's leaf / bark texture sets."""
+    ``textures`` / ``bark_textures`` / ``ground_textures`` replace the scene's leaf / bark / ground texture
+    sets."""
     options = (options or RenderOptions()).validate()
     cam = scene.camera(camera)
     s = int(options.supersample)
@@ -608,7 +695,8 @@ def render_scene(scene: Scene, *, camera: str | None = None, textures: LeafTextu
     if max(width, height) > MAX_FRAMEBUFFER:
         raise CanopyError(f"{width}x{height} exceeds the {MAX_FRAMEBUFFER} framebuffer limit; lower supersample "
                           f"or render in tiles")
-    renderer = SceneRenderer(scene, textures=textures, bark_textures=bark_textures, options=options)
+    renderer = SceneRenderer(scene, textures=textures, bark_textures=bark_textures, options=options,
+                             ground_textures=ground_textures)
     ctx = renderer.ctx
     color = depth = fbo = None
     try:

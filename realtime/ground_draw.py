@@ -46,6 +46,14 @@ class GroundDraw:
         #: the patch's world bounding box corners (1, 8, 3), for the clip planes
         self.corners = np.array([[[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]])
 
+    def set_ao(self, ao: np.ndarray | None) -> None:
+        """Re-write the per-vertex AO (None: 1), e.g. after the bounce albedos changed."""
+        from realtime.forward import _vertex_bytes
+
+        m = self.mesh
+        self.ao = np.ones((m.vertex_count, 3), np.float32) if ao is None else np.asarray(ao, np.float32)
+        self.vbo.write(_vertex_bytes(m.positions, m.normals, m.uvs, self.ao, self.ao))
+
     def vao(self, prog):
         from realtime.forward import _vertex_format
 

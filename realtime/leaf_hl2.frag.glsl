@@ -2,6 +2,8 @@
 // set; tangent-space normal mapping; Lambert reflection of sun and sky on both sides; Cook-Torrance
 // specular on the front side only; HL2-map translucency for sunlight arriving at the other side (or,
 // with u_translucency_model = 1, the Lambertian translucency T/pi E |cos| of the thesis's Fig. 3.10).
+// The Cook-Torrance layer also reflects the sky: AO_front^k s_sky E(n.v) P(reflect(-v, n)) on the front
+// (lib/sky_specular.glsl, the prefiltered environment of realtime/bake/sky_specular.py).
 // Output: linear HDR radiance (W m^-2 sr^-1), alpha = 1. realtime/leaf_shading.py is the same, in NumPy.
 #include "constants.glsl"
 #include "cook_torrance.glsl"
@@ -9,6 +11,7 @@
 #include "shadow.glsl"
 #include "leaf_lambert.glsl"
 #include "tangent_frame.glsl"
+#include "sky_specular.glsl"
 
 uniform sampler2D u_albedo;             // front RGB reflectance, A = leaf mask (unit 0)
 uniform sampler2D u_translucency;       // front RGB transmittance (unit 1)
@@ -82,5 +85,8 @@ void main()
     }
     vec3 E_view, E_back;
     leaf_sky_irradiance(Ns, front, v_ao_front, v_ao_back, u_sun_irradiance, E_view, E_back);
-    frag_color = vec4(direct + leaf_sky_radiance(R, Tr, E_view, E_back), 1.0);
+    vec3 spec_sky = vec3(0.0);
+    if (front)                                   // the sky in the front's Cook-Torrance layer, occluded by the AO
+        spec_sky = pow(max(v_ao_front, vec3(1e-6)), vec3(u_ao_strength)) * u_sky_scale * sky_specular(n, V);
+    frag_color = vec4(direct + leaf_sky_radiance(R, Tr, E_view, E_back) + spec_sky, 1.0);
 }

@@ -107,14 +107,17 @@ def _tree_cameras(lo: np.ndarray, hi: np.ndarray, *, width: int = 512, height: i
             "inside": cam(inside_pos, inside_pos + np.array([-0.3, 1.0, -0.2]), 75.0)}
 
 
-#: side (metres) of the meadow under each bundled single tree: the far camera's view below the horizon
-#: falls on it (the ground beyond is the Preetham sky's black lower half in both renderers)
-TREE_GROUND_SIZE = 60.0
+#: side (metres) of the meadow under each bundled single tree: from the tree cameras its edge lies within
+#: a tenth of a degree of the horizon (the ground beyond is the Preetham sky's black lower half in both renderers)
+TREE_GROUND_SIZE = 4000.0
 
 
-def tree_ground(size: float = TREE_GROUND_SIZE, *, cells: int = 96) -> GroundSpec:
-    """The bundled tree scenes' ground: a flat ``meadow`` patch centred on the tree (:mod:`scenes.ground`)."""
-    return GroundSpec(size=size, cells=cells, texture=GroundTextureSpec(species="meadow", seed=1, resolution=512))
+def tree_ground(size: float = TREE_GROUND_SIZE, *, cells: int = 96, grading: float = 8.0) -> GroundSpec:
+    """The bundled tree scenes' ground: a flat ``meadow`` patch centred on the tree (:mod:`scenes.ground`),
+    its grid graded from about 0.2 m cells under the tree to 330 m at the edge (4 km away the edge lies
+    0.1 degrees below the horizon from the tree cameras)."""
+    return GroundSpec(size=size, cells=cells, grading=grading,
+                      texture=GroundTextureSpec(species="meadow", seed=1, resolution=512))
 
 
 def ground_shadow_camera(lo: np.ndarray, hi: np.ndarray, sun: Sun, *, width: int = 512, height: int = 512) -> Camera:

@@ -89,6 +89,9 @@ class GroundSpec:
     """The scene file's ``[ground]`` section (``ground = false``: no ground).
 
     size: side of the square patch, metres. centre: its (x, z) centre. cells: grid cells per side.
+    grading: 0 for evenly spaced grid lines, else ``g`` > 0 spaces them as ``half sinh(g t) / sinh(g)``
+    over t in [-1, 1], fine at the centre (under the tree: the AO and the relief are sampled where they
+    vary) and coarse towards a far-away edge (the horizon of a large flat patch).
     relief: peak height of the procedural relief, metres (0 = flat); relief_scale: its wavelength,
     metres; seed: the relief's seed. albedo: the mean linear RGB reflectance the texture is tinted to
     (None: the species' :data:`GROUND_ALBEDO`, or a user folder's own colour). The texture set is
@@ -98,6 +101,7 @@ class GroundSpec:
     size: float = 60.0
     centre: tuple[float, float] = (0.0, 0.0)
     cells: int = 96
+    grading: float = 0.0
     relief: float = 0.0
     relief_scale: float = 20.0
     seed: int = 1
@@ -118,6 +122,8 @@ class GroundSpec:
             raise CanopyError(f"{where}.centre = {self.centre!r}: give [x, z] in metres")
         if not (isinstance(self.cells, int) and 1 <= self.cells <= 1024):
             raise CanopyError(f"{where}.cells = {self.cells!r}: use a whole number from 1 to 1024")
+        if not (isinstance(self.grading, (int, float)) and math.isfinite(self.grading) and 0 <= self.grading <= 10):
+            raise CanopyError(f"{where}.grading = {self.grading}: use 0 (even) to 10 (strongly graded grid)")
         if not (math.isfinite(self.relief) and 0 <= self.relief <= 0.1 * self.size):
             raise CanopyError(f"{where}.relief = {self.relief}: use 0 (flat) up to a tenth of the size (gentle relief)")
         if not (math.isfinite(self.relief_scale) and self.relief_scale > 0):
@@ -193,8 +199,10 @@ def ground_mesh(spec: GroundSpec) -> Mesh:
     n = int(spec.cells)
     half = 0.5 * float(spec.size)
     cx, cz = (float(v) for v in spec.centre)
-    xs = cx + np.linspace(-half, half, n + 1)
-    zs = cz + np.linspace(-half, half, n + 1)
+    t = np.linspace(-1.0, 1.0, n + 1)
+    g = float(spec.grading)
+    lines = half * (np.sinh(g * t) / math.sinh(g) if g > 0 else t)
+    xs, zs = cx + lines, cz + lines
     xx, zz = np.meshgrid(xs, zs)                       # row = z index, column = x index
     yy = ground_height(spec, xx, zz)
     positions = np.stack([xx, yy, zz], axis=-1).reshape(-1, 3)
@@ -361,5 +369,6 @@ def ground_info(spec: GroundSpec | None) -> dict | bool:
                 "tile_m": t.tile_m} if t.procedural else {"procedural": False, "directory": t.directory,
                                                            "tile_m": t.tile_m})
     return {"size_m": float(spec.size), "centre": [float(v) for v in spec.centre], "cells": int(spec.cells),
+            "grading": float(spec.grading),
             "relief_m": float(spec.relief), "albedo": None if albedo is None else [float(v) for v in albedo],
             "triangles": 2 * int(spec.cells) ** 2, "texture": texture}

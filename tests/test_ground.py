@@ -127,5 +127,17 @@ def test_bundled_tree_scenes_have_a_ground_and_info_reports_it():
     out = CliRunner().invoke(app, ["scene", "info", "tree-dense-ci", "--json"])
     assert out.exit_code == 0, out.output
     g = json.loads(out.output)["ground"]
-    assert g["size_m"] == 60.0 and g["albedo"] == pytest.approx(list(GROUND_ALBEDO["meadow"]))
+    assert g["size_m"] == 4000.0 and g["albedo"] == pytest.approx(list(GROUND_ALBEDO["meadow"]))
     assert g["texture"]["species"] == "meadow" and g["triangles"] == 2 * 96 ** 2
+
+
+def test_graded_grid():
+    even = ground_mesh(GroundSpec(size=400.0, cells=96))
+    graded = ground_mesh(GroundSpec(size=400.0, cells=96, grading=5.0))
+    xs = np.unique(graded.positions[:, 0])
+    assert xs[0] == pytest.approx(-200.0) and xs[-1] == pytest.approx(200.0) and len(xs) == 97
+    step = np.diff(xs)
+    assert step.min() == pytest.approx(400.0 / 96 * 5.0 / np.sinh(5.0), rel=0.01)    # 0.28 m under the tree
+    assert step.max() > 20 * step.min() and np.allclose(np.diff(np.unique(even.positions[:, 0])), 400.0 / 96)
+    with pytest.raises(CanopyError, match="grading"):
+        GroundSpec(grading=-1.0).validate()
