@@ -119,6 +119,13 @@ def reference(scene, material, *, textures_fn=affine, maps=None, translucency_mo
     tex = lambda k: textures_fn(k, uf, vf)  # noqa: E731
     hl2 = lambda side: np.stack([tex(f"{side}_lit{i}") for i in range(3)], axis=1)  # noqa: E731
     model, L = scene.sky_ambient()
+    sky_spec = None
+    if sky:    # the renderer's prefiltered sky in the Cook-Torrance layer (realtime.bake.sky_specular)
+        from realtime.bake.sky_specular import sky_specular_maps
+        from realtime.params import ShadingParams
+
+        m = min(max(material.roughness * (params or ShadingParams()).roughness_scale, 1e-3), 1.0)
+        sky_spec = sky_specular_maps(scene, m, material.ior)
     out = leaf_shading.shade_leaf(
         normal=np.broadcast_to(n, P.shape), tangent=np.broadcast_to(np.append(t, 1.0), (len(P), 4)), world=P,
         camera_pos=scene.camera("test").position, sun_dir=scene.sun.unit_direction(),
@@ -127,7 +134,7 @@ def reference(scene, material, *, textures_fn=affine, maps=None, translucency_mo
         back_translucency=tex("back_translucency"), hl2_front_lit=hl2("front"), hl2_back_lit=hl2("back"),
         tint_front=tex("tint_front"), tint_back=tex("tint_back"), roughness=material.roughness, ior=material.ior,
         sky_model=model, sky_radiance=L if sky else (0.0, 0.0, 0.0), translucency_model=translucency_model,
-        params=params)
+        params=params, sky_specular=sky_spec)
     return out.reshape(u.shape + (3,)), u, v
 
 

@@ -98,3 +98,27 @@ def test_rejects_a_lobe_narrower_than_the_source_grid():
 
     with pytest.raises(CanopyError, match="roughness"):
         prefilter_sky(SUN, 3.0, 0.01)
+
+
+@pytest.mark.parametrize("view", [(0.05, 0.08, 0.32), (0.25, 0.2, 0.12)])
+def test_leaf_shader_sky_specular_matches_the_twin(monkeypatch, view):
+    """The thesis leaf shader under the Preetham sky against its NumPy twin (leaf_shading.shade_leaf with
+    the same prefiltered sky), and the term is a visible part of the front's radiance."""
+    from dataclasses import replace
+
+    from realtime import leaf_shading
+    from scenes.scene import Camera, Sky
+    from tests import test_leaf_shader as t
+
+    monkeypatch.setattr(leaf_shading, "hl2_maps", t.fake_hl2_maps)
+    cam = Camera(position=view, target=(0.0, 0.06, 0.0), up=(0, 1, 0), fov_y_deg=27.0)
+    scene = t.scene_with(cam, (0.35, 0.45, 0.82))
+    scene.sky = Sky(model="preetham", turbidity=3.0, scale=0.025)
+    image = t.render(scene, leaf_material=t.MATERIAL)
+    plain = t.render(scene, leaf_material=t.MATERIAL, sky_specular=False)
+    ref, u, v = t.reference(scene, t.MATERIAL)
+    m = (image[..., 3] == 1.0) & (u > 0.06) & (u < 0.94) & (v > 0.06) & (v < 0.94)
+    assert m.sum() > 100
+    np.testing.assert_allclose(image[m][:, :3], ref[m], rtol=2e-3, atol=2e-4 * float(ref[m].max()))
+    term = (image - plain)[m][:, :3]
+    assert term.min() >= -1e-6 and term[:, 2].mean() > 0.02 * image[m][:, 2].mean()

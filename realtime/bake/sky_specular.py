@@ -103,10 +103,15 @@ def prefilter_sky(sun_direction, turbidity: float, roughness: float, *, scale: f
     dirs, L, omega = _source(sun_direction, float(turbidity), float(scale), int(source_width))
     out_dirs, _, _ = envmap_directions(width)
     r = out_dirs.reshape(-1, 3)
+    # the denominator is the same for every r (w is symmetric about r): the lobe's total over the
+    # whole sphere, summed once on the same grid, around the pole (a grid direction there as r)
+    pole = dirs[np.argmax(dirs[:, 1])]
+    total = float((lobe_weight(pole[None, :], dirs, float(roughness)) * omega).sum())
+    sky = L.max(axis=1) > 0.0                  # only the lit half of the grid adds to the numerator
+    d, wL = dirs[sky], L[sky] * omega[sky, None]
     result = np.empty((len(r), 3))
-    for s in range(0, len(r), 64):
-        w = lobe_weight(r[s:s + 64, None, :], dirs[None, :, :], float(roughness)) * omega[None, :]
-        result[s:s + 64] = (w @ L) / np.maximum(w.sum(axis=1, keepdims=True), 1e-30)
+    for s in range(0, len(r), 128):
+        result[s:s + 128] = lobe_weight(r[s:s + 128, None, :], d[None, :, :], float(roughness)) @ wL / total
     return result.reshape(width // 2, width, 3).astype(np.float32)
 
 
@@ -171,10 +176,10 @@ def sky_specular_maps(scene, roughness: float, ior: float, *, width: int = 64) -
     """``(prefiltered (H, W, 3), table (TABLE_SIZE,))`` of a scene's sky for a leaf of Beckmann ``roughness``
     and index ``ior`` (cached by content): the Preetham sky prefiltered by :func:`prefilter_sky` (scaled by
     ``sky.scale``), or, for a constant sky, that constant (its prefiltered value is the constant itself).
-    The roughness is clamped to [0.05, 1], the range the prefilter's grid resolves."""
+    The roughness is clamped to [0.1, 1], what the 128 x 64 source grid resolves."""
     from scenes.cache import cache_key, cached_arrays
 
-    m = float(min(max(roughness, 0.05), 1.0))
+    m = float(min(max(roughness, 0.1), 1.0))
     table_key = cache_key("spec-albedo", m, float(ior), TABLE_SIZE)
     table = cached_arrays("sky-specular", f"albedo-{table_key}",
                           lambda: {"table": specular_albedo_table(m, float(ior))})[0]["table"]
@@ -183,9 +188,9 @@ def sky_specular_maps(scene, roughness: float, ior: float, *, width: int = 64) -
         prefiltered = np.broadcast_to(np.asarray(sky.radiance, np.float32), (width // 2, width, 3)).copy()
     elif sky.model == "preetham":
         sun = tuple(round(float(x), 9) for x in scene.sun.unit_direction())
-        key = cache_key("sky-prefilter", sun, float(sky.turbidity), float(sky.scale), m, width)
+        key = cache_key("sky-prefilter", sun, float(sky.turbidity), float(sky.scale), m, width, 128)
         prefiltered = cached_arrays("sky-specular", f"prefilter-{key}", lambda: {
-            "rgb": prefilter_sky(sun, sky.turbidity, m, scale=sky.scale, width=width)})[0]["rgb"]
+            "rgb": prefilter_sky(sun, sky.turbidity, m, scale=sky.scale, width=width, source_width=128)})[0]["rgb"]
     else:
         raise CanopyError(f"sky model '{sky.model}' has no real-time specular term; use 'preetham' or 'constant'")
     return np.asarray(prefiltered, np.float32), np.asarray(table, np.float32)
