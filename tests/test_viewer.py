@@ -108,6 +108,34 @@ def test_screenshot_shows_gui_and_tree(xvfb_display, tmp_path):
     assert np.mean((gui[:, 1] > gui[:, 0] + 15) & (gui[:, 1] > gui[:, 2] + 15)) < 0.5 * leafy
 
 
+def test_tree_dense_opens_on_the_ground_under_a_sky_that_is_not_blown_out(xvfb_display, tmp_path):
+    """``canopy view tree-dense`` as a new user opens it (default camera): the lower half of the frame is
+    the ground (not the black below-horizon sky), so the eye adaptation no longer blows the sky out to
+    white. Measured on llvmpipe: mean sky luminance 0.54 (sRGB-encoded, 0..1) with the ground, 0.998
+    without it (issue 16); ground pixels mean 0.35-0.39 per channel, 0.01 without."""
+    import imageio.v3 as iio
+
+    shot = tmp_path / "viewer.png"
+    cmd = [sys.executable, "-m", "realtime.cli_view", "view", "tree-dense", "--width", str(WINDOW[0]),
+           "--height", str(WINDOW[1]), "--frames", "6", "--screenshot", str(shot), "--no-vsync",
+           "--shadow-size", "1024", "--no-ao"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=_env(xvfb_display), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    stats = _viewer_stats(res.stdout)
+    x, y, w, h = (int(round(v)) for v in stats["gui_rect"])
+    image = iio.imread(shot).astype(np.float64) / 255.0
+    scene = image[:, x + w + 10:]
+    top, bottom = scene[:WINDOW[1] // 4], scene[3 * WINDOW[1] // 4:]
+    lum = lambda a: a[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
+    sky = top[..., 2] >= top[..., 0]                    # blue over red: sky, not leaves or bark
+    assert sky.mean() > 0.5
+    sky_lum = float(lum(top)[sky].mean())
+    assert 0.2 < sky_lum < 0.85, f"mean sky luminance {sky_lum:.3f}: blown out (1) or black (0)"
+    assert np.mean(np.all(top[sky] > 0.97, axis=1)) < 0.05          # hardly any white sky pixels
+    ground = bottom.reshape(-1, 3)
+    assert ground.mean() > 0.15 and np.mean(ground.max(axis=1) < 0.03) < 0.05   # the ground, not a black void
+
+
 _LIVE_EDITS = r"""
 import json, sys
 from realtime.viewer.app import Viewer, ViewerOptions, create_window
