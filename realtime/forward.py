@@ -580,8 +580,21 @@ class SceneRenderer:
         self.ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.albedo.use(0)
-        self.shadow.render(self.draw_calls(), self.world_points, self.scene.sun.unit_direction(),
+        self.shadow.render(self.draw_calls(), self.shadow_points(), self.scene.sun.unit_direction(),
                            alpha_cutoff=self.options.alpha_cutoff)
+
+    def shadow_points(self) -> np.ndarray:
+        """The points the shadow map is fitted to: the trees' bounds and, with a ground, their shadows on
+        it (each corner moved along the sun down to the ground's lowest point), so that the ground where
+        the leaves' shadows fall lies inside the map (thesis section 6.3.4)."""
+        pts = self.world_points
+        if self.ground is None:
+            return pts
+        s = self.scene.sun.unit_direction()
+        if s[1] <= 1e-3:
+            return pts
+        floor = float(self.ground.corners[0, :, 1].min())
+        return np.vstack([pts, pts - np.outer((pts[:, 1] - floor) / s[1], s)])
 
     def sky_ambient(self) -> tuple[int, tuple[float, float, float]]:
         """The ambient sky uniforms of ``lib/sky.glsl`` (zero when the sky is switched off)."""
