@@ -8,7 +8,9 @@ visibility only where both sides shade alike, so the bark is drawn flat here (th
 flat normals, no relief): Mitsuba's normal-mapped bark carries a bump-terminator shadowing factor the
 real-time shader does not have, and parallax shifts the texture lookups. A pixel is "wrong" when
 one says lit (visibility > 0.5) and the other shadowed. Only pixels fully covered on both sides and
-with a non-zero unshadowed value count. Reported per filter and shadow-map resolution.
+with a non-zero unshadowed value count. Reported per filter and shadow-map resolution. The scene's
+ground is left out on both sides (the tree's own shadows; :mod:`comparison.ground_shadow` measures the
+leaves' shadows on the ground).
 """
 
 from __future__ import annotations
@@ -41,11 +43,11 @@ def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *,
     scene.cameras[camera] = replace(scene.camera(camera), width=size, height=size)
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
     bark = _flat_bark(scene.bark_texture_set())
-    base = dict(supersample=supersample, sky=False, ao=False)
+    base = dict(supersample=supersample, sky=False, ao=False, ground=False)
     unshadowed = render_scene(scene, camera=camera, textures=textures, bark_textures=bark,
                               options=RenderOptions(shadows=ShadowSettings(filter="off"), **base))
     ref = render_reference(scene, camera=camera, spp=spp, passes=4, textures=textures, max_depth=2, sky=False,
-                           bark_textures=bark)
+                           bark_textures=bark, ground=False)
     lum = lambda img: img[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
     l0 = lum(unshadowed)
     valid = (unshadowed[..., 3] == 1.0) & (ref.mean[..., 3] > 0.999) & (l0 > 1e-6)

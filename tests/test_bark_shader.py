@@ -255,7 +255,8 @@ def test_flat_maps_on_a_tree_match_lambert_with_shadows(tree_scene_small):
     scene = tree_scene_small
     bark = flat_bark(albedo=(0.20, 0.15, 0.11), height=0.3)
     out = {mode: render_scene(scene, camera="near", textures=uniform_textures(), bark_textures=bark,
-                              options=RenderOptions(supersample=1, ao=False, draw_leaves=False, bark_shader=mode))
+                              options=RenderOptions(supersample=1, ao=False, draw_leaves=False, bark_shader=mode,
+                                                    ground=False))       # the branches only (the ground has its own maps)
            for mode in ("lambert", "parallax")}
     m = out["lambert"][..., 3] == 1.0
     assert m.sum() > 100

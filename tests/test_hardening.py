@@ -245,6 +245,12 @@ BAD_SCENES = [
     ("camw.toml", lambda d: next(iter(d["cameras"].values())).update(width=0), "image size"),
     ("species.toml", lambda d: d["leaf_textures"].update(species=7), ("species", "string")),
     ("model.toml", lambda d: d["sky"].update(model=1), ("model", "string")),
+    ("relief.toml", lambda d: d.__setitem__("ground", {"relief": 1.0e4}), "[ground].relief"),
+    ("groundres.toml", lambda d: d.__setitem__("ground", {"texture": {"resolution": 200000}}), "[ground].texture.resolution"),
+    ("groundkey.toml", lambda d: d.__setitem__("ground", {"hills": 3}), ("ground", "unknown key")),
+    ("forest.toml", lambda d: d.__setitem__("forest", {"count": 5, "density": 5000.0, "min_spacing": 3.0}),
+     ("forest", "min_spacing")),
+    ("forestn.toml", lambda d: d.__setitem__("forest", {"count": "many"}), ("forest", "count")),
 ]
 
 

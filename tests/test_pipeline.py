@@ -38,6 +38,7 @@ def test_hdr_equals_the_forward_renderer_with_and_without_depth_prepass(tree):
 
 
 def test_linear_depth_from_prepass_and_from_depth_buffer_agree(tree):
+    tree = replace(tree, ground=None)     # the tree's own depths (the ground reaches the far plane)
     depths = []
     for prepass in (True, False):
         p = Pipeline(tree, width=SIZE, height=SIZE, textures=TEX, settings=PipelineSettings(depth_prepass=prepass))

@@ -20,8 +20,8 @@ def _small(scene, camera, size=64):
 
 def test_tree_renders_deterministically_with_plausible_coverage():
     scene = _small(get_scene("tree-dense-ci"), "far")
-    a = render_scene(scene, camera="far", textures=TEXTURES, options=RenderOptions(supersample=1))
-    b = render_scene(scene, camera="far", textures=TEXTURES, options=RenderOptions(supersample=1))
+    a = render_scene(scene, camera="far", textures=TEXTURES, options=RenderOptions(supersample=1, ground=False))
+    b = render_scene(scene, camera="far", textures=TEXTURES, options=RenderOptions(supersample=1, ground=False))
     np.testing.assert_array_equal(a, b)
     assert 0.02 < a[..., 3].mean() < 0.6
 
@@ -39,7 +39,7 @@ def test_bark_pixels_obey_lambert_bounds(bark_shader):
     scene.sky = Sky(model="constant")  # sky irradiance pi L on every surface: closed-form bounds
     img = render_scene(scene, camera="near", textures=TEXTURES,
                        options=RenderOptions(supersample=1, draw_leaves=False, ao=False, bark_shader=bark_shader,
-                                             shadows=ShadowSettings(filter="off")))
+                                             shadows=ShadowSettings(filter="off"), ground=False))
     bark = scene.bark_texture_set().albedo.reshape(-1, 3)
     lo_albedo, hi_albedo = (np.asarray(scene.bark_reflectance()),) * 2 if bark_shader == "lambert" else \
         (bark.min(axis=0), bark.max(axis=0))
@@ -55,6 +55,6 @@ def test_bark_pixels_obey_lambert_bounds(bark_shader):
 def test_instances_multiply_the_drawn_geometry():
     one = _small(get_scene("grove-1"), "far")
     four = _small(get_scene("grove-2"), "far")
-    a = render_scene(one, camera="far", textures=TEXTURES, options=RenderOptions(supersample=1))
-    b = render_scene(four, camera="far", textures=TEXTURES, options=RenderOptions(supersample=1))
+    a = render_scene(one, camera="far", textures=TEXTURES, options=RenderOptions(supersample=1, ground=False))
+    b = render_scene(four, camera="far", textures=TEXTURES, options=RenderOptions(supersample=1, ground=False))
     assert b[..., 3].sum() > 1.5 * a[..., 3].sum()
