@@ -119,3 +119,27 @@ def export(name: str = _NAME,
         from scenes.bark import save_bark_textures
 
         typer.echo(f"wrote {save_bark_textures(scene.bark_texture_set(), bark)}")
+
+
+@app.command("path")
+def path(name: str = _NAME, out: Path = typer.Option(..., "--out", help="camera path file to write (.toml)"),
+         keys: int = typer.Option(9, "--keys", help="key frames along the fly-through (>= 2)")) -> None:
+    """Write a forest scene's fly-through (scenes.forest.fly_path) as a camera path for 'canopy path play'
+    and the viewer's --path."""
+    import tomli_w
+
+    from scenes.atomic import write_text
+    from scenes.catalogue import get_scene
+    from scenes.errors import CanopyError
+    from scenes.forest import fly_path
+    from scenes.limits import check_int, check_output_file
+
+    out = check_output_file(out, name="--out", suffixes=(".toml",))
+    keys = check_int(keys, name="--keys", minimum=2, maximum=10_000)
+    scene = get_scene(name)
+    if scene.forest is None:
+        raise CanopyError(f"scene '{scene.name}' has no forest; the fly-through path belongs to forest-N scenes "
+                          f"and scene files with a [forest] table")
+    data = {"format": "canopy-camera-path", "version": 1, "interpolation": "catmull-rom", "scene": scene.name,
+            "keys": fly_path(scene.forest, ground=scene.ground, keys=keys)}
+    typer.echo(f"wrote {write_text(out, tomli_w.dumps(data))} ({keys} keys, {scene.forest.path_seconds:g} s)")

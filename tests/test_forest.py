@@ -119,3 +119,17 @@ def test_forest_1000_info():
     side = info["forest"]["side_m"]
     assert np.all(hi[[0, 2]] - lo[[0, 2]] > 0.9 * side) and hi[1] > 5.0
     assert info["ground"]["size_m"] > side
+
+
+def test_scene_path_command(tmp_path):
+    from typer.testing import CliRunner
+
+    from comparison.cli import app
+    from realtime.camera_path import CameraPath
+
+    out = CliRunner().invoke(app, ["scene", "path", "forest-50", "--out", str(tmp_path / "fly.toml"), "--keys", "5"])
+    assert out.exit_code == 0, out.output
+    path = CameraPath.load(tmp_path / "fly.toml")
+    assert len(path.keys) == 5 and path.scene == "forest-50"
+    bad = CliRunner().invoke(app, ["scene", "path", "tree-dense-ci", "--out", str(tmp_path / "x.toml")])
+    assert bad.exit_code != 0 and "no forest" in str(bad.exception)
