@@ -1,5 +1,6 @@
-"""Pictures for docs/images/: the catalogue trees through the real-time path (far, near, inside), and
-close-ups of the bark (``bark``: the trunk of tree-dense-ci (oak) and tree-sparse-ci (beech) with the
+"""Pictures for docs/images/: the catalogue trees on their ground through the real-time path (far, near,
+inside), a forest (``forest``: forest-1000 from its overview and fly-through cameras), and close-ups of
+the bark (``bark``: the trunk of tree-dense-ci (oak) and tree-sparse-ci (beech) with the
 foundation's Lambert bark, normal mapping, normal + parallax mapping, and the path-traced reference)."""
 
 from __future__ import annotations
@@ -61,8 +62,26 @@ def main(names=("tree-dense", "tree-sparse", "grove-3")) -> None:
         print(f"{name}: 3 views at 512x512 (2x2 supersampled) in {time.perf_counter() - t0:.1f} s")
 
 
+def forest_pictures(name: str = "forest-1000", *, size: int = 512) -> None:
+    """docs/images/NAME.png: the forest from its ``overview``, ``fly-start`` and ``fly-inside`` cameras."""
+    from dataclasses import replace
+
+    scene = get_scene(name)
+    t0 = time.perf_counter()
+    frames = []
+    for cam in ("overview", "fly-start", "fly-inside"):
+        scene.cameras[cam] = replace(scene.camera(cam), width=size, height=size)
+        frames.append(render_scene(scene, camera=cam, options=RenderOptions(supersample=2)))
+    lum = frames[0][..., :3] @ np.array([0.2126, 0.7152, 0.0722])
+    s = 0.5 / np.median(lum[frames[0][..., 3] > 0.5])
+    write_png(f"docs/images/{name}.png", np.concatenate([tonemap(f[..., :3], scale=s) for f in frames], axis=1))
+    print(f"{name}: 3 views at {size}x{size} (2x2 supersampled) in {time.perf_counter() - t0:.1f} s")
+
+
 if __name__ == "__main__":
     if sys.argv[1:] == ["bark"]:
         bark_pictures()
+    elif sys.argv[1:2] == ["forest"]:
+        forest_pictures(*sys.argv[2:3])
     else:
         main(tuple(sys.argv[1:]) or ("tree-dense", "tree-sparse", "grove-3"))

@@ -20,8 +20,11 @@ import numpy as np
 
 __all__ = ["ground_shadow_table", "GROUND_SHADOW_MAX_WRONG"]
 
-#: the section's bound on the default filter's wrong-pixel share (poisson12 at 2048 texels); see quick.toml
-GROUND_SHADOW_MAX_WRONG = 0.08
+#: the section's bound on the default filter's wrong-pixel share (poisson12 at 2048 texels). Measured on
+#: tree-dense-ci's ground-shadow camera at 128x128, 64 spp, llvm_ad_rgb (CPU box): 0.0097 of 16,177 ground
+#: pixels (pcf 0.0115-0.0128, vsm 0.016-0.036; 11.7 % of the pixels are in shadow in the reference, so
+#: the shadow map off scores 0.117): the bound is three times the measurement, far below "off"
+GROUND_SHADOW_MAX_WRONG = 0.03
 
 
 def ground_shadow_table(scene_name: str = "tree-dense-ci", camera: str = "ground-shadow", *, size: int = 128,

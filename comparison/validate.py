@@ -405,7 +405,8 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
         with console.status("sun visibility: shadow-map filters and sizes against ray-traced shadows"):
             table = visibility_table()
         default = next(r for r in table["rows"] if r["filter"] == "poisson12" and r["size"] == 2048)
-        # measured 0.042 on tree-dense-ci near (128x128): the bound leaves headroom for noise
+        # measured 0.042 on tree-dense-ci near (128x128), 0.039 after issue 16 (the tree alone: the section
+        # leaves the ground out, comparison.visibility): the bound leaves headroom for noise
         table["thresholds"] = {"poisson12@2048 wrong_fraction": {"max": 0.08}}
         table["passed"] = default["wrong_fraction"] <= 0.08
         table["failures"] = [] if table["passed"] else [f"poisson12@2048 wrong_fraction = {default['wrong_fraction']:.4g} (needs <= 0.08)"]
