@@ -36,6 +36,9 @@ class GroundDraw:
         self.ibo = keep(ctx.buffer(mesh.indices.astype(np.uint32).tobytes()))
         self.tangents = keep(ctx.buffer(np.asarray(mesh.tangents, np.float32).tobytes()))
         self.instance = keep(ctx.buffer(np.eye(4, dtype=np.float32).tobytes()))
+        # per-pass animation's vertex inputs, all zero: the ground does not bend (an unbound vec4 input
+        # would read (0, 0, 0, 1), a full weight on the last level)
+        self.still = keep(ctx.buffer(np.zeros((n, 5), np.float32).tobytes()))
         self.maps = [keep(_texture(ctx, image, repeat=True))
                      for image in (textures.albedo, textures.normal, textures.height)]
         self._ctx = ctx
@@ -59,7 +62,7 @@ class GroundDraw:
 
         if prog.glo not in self._vaos:
             content = [(self.vbo, *_vertex_format()), (self.instance, "16f/i", "in_model"),
-                       (self.tangents, "4f", "in_tangent")]
+                       (self.tangents, "4f", "in_tangent"), (self.still, "1f 4f", "in_branch", "in_weights")]
             self._vaos[prog.glo] = self._keep(self._ctx.vertex_array(prog, content, self.ibo, skip_errors=True))
         return self._vaos[prog.glo]
 
