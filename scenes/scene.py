@@ -581,11 +581,11 @@ def _ground(value: Any, where: str) -> GroundSpec | None:
 
 def default_forest_ground(forest: ForestSpec) -> GroundSpec:
     """The ground of a forest without a ``[ground]`` table: forest floor over 1.8 x the forest's side (the
-    fly-through starts a quarter side outside) plus 400 m (its edge near the horizon from the path),
-    a grid graded from about 1.5 m cells in the forest to coarse ones at the edge, and 0.3 m of relief
-    at a 30 m wavelength."""
-    size = 1.8 * forest.side + 400.0
-    return GroundSpec(size=size, cells=256, grading=2.0, relief=0.3, relief_scale=30.0,
+    fly-through starts a quarter side outside) plus 4 km (its edge within a few tenths of a degree of the
+    horizon from the path and the overview), a grid graded from about 1.5 m cells at the centre (3-4 m at
+    the edge of forest-1000) to coarse ones far out, and 0.3 m of relief at a 30 m wavelength."""
+    size = 1.8 * forest.side + 4000.0
+    return GroundSpec(size=size, cells=256, grading=4.6, relief=0.3, relief_scale=30.0,
                       seed=forest.seed, texture=GroundTextureSpec(species="forest-floor", seed=forest.seed))
 
 
