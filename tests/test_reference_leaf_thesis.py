@@ -50,13 +50,14 @@ def _scene(position, sun=(0.35, 0.45, 0.82)):
     return scene
 
 
-def _pair(monkeypatch, scene, *, sky):
+def _pair(monkeypatch, scene, *, sky, sky_specular=True, reference=None):
     monkeypatch.setattr(leaf_shading, "hl2_maps", _unused_hl2_maps)
     textures = two_sided_textures()
     rt = render_scene(scene, camera="test", textures=textures,
                       options=RenderOptions(supersample=4, ao=False, sky=sky, leaf_shader="thesis",
-                                            translucency_model="lambertian"))
-    ref = render_reference(scene, camera="test", spp=64, passes=4, textures=textures, sky=sky, leaf_model="thesis")
+                                            translucency_model="lambertian", sky_specular=sky_specular))
+    ref = reference or render_reference(scene, camera="test", spp=64, passes=4, textures=textures, sky=sky,
+                                        leaf_model="thesis")
     m = (rt[..., 3] == 1.0) & (ref.mean[..., 3] > 0.9999)
     return rt, ref, m
 
@@ -89,10 +90,14 @@ def test_back_face_reflects_with_the_back_albedo(monkeypatch, mitsuba_variant):
 
 
 def test_sky_adds_the_specular_albedo_on_the_front(monkeypatch, mitsuba_variant):
-    """Under the constant sky L the reference also reflects the sky specularly: reference - real-time =
-    A_s(theta) L, with A_s by quadrature of the NumPy Cook-Torrance at the view angle."""
+    """Under the constant sky L the reference also reflects the sky specularly: without its sky-specular
+    term the real-time leaf misses A_s(theta) L (reference - real-time, A_s by quadrature of the NumPy
+    Cook-Torrance at the view angle); with it (the default, realtime.bake.sky_specular) the two agree."""
     scene = _scene(CAMERAS["front"])
-    rt, ref, m = _pair(monkeypatch, scene, sky=True)
+    rt_on, ref, m_on = _pair(monkeypatch, scene, sky=True)
+    diff_on = (ref.mean[m_on][:, :3] - rt_on[m_on][:, :3]).mean(axis=0)
+    sigma_on = np.sqrt(ref.variance[m_on].mean(axis=0) / m_on.sum())
+    rt, ref, m = _pair(monkeypatch, scene, sky=True, sky_specular=False, reference=ref)
     mat = species_material(scene.leaf_textures.species)
     v = np.asarray(scene.camera("test").position) - np.array([0.0, 0.06, 0.0])
     v /= np.linalg.norm(v)
@@ -110,3 +115,5 @@ def test_sky_adds_the_specular_albedo_on_the_front(monkeypatch, mitsuba_variant)
     expected = a_s * np.asarray(scene.sky.radiance)
     assert 0.02 < a_s < 0.08
     np.testing.assert_allclose(diff, expected, rtol=0.15, atol=5 * sigma.max())
+    # with the term the remaining difference is within the reference's noise and well below A_s L
+    assert np.all(np.abs(diff_on) < np.maximum(5 * sigma_on, 0.15 * expected))
