@@ -68,12 +68,14 @@ def ao_probe_section(out_dir: str | Path, *, tree: str = "tree-dense-ci", probes
     import matplotlib.pyplot as plt
 
     from comparison.executor import InProcess
-    from realtime.bake.cache import cached_ao
+    from realtime.bake.cache import bake_ground, cached_ao
     from scenes.atomic import atomic_path
 
     out_dir = Path(out_dir)
     scene, asset, textures, (ib, il, pts, nrm) = _points(tree, probes, seed)
-    ao = cached_ao(asset, textures, bark_albedo=tuple(float(x) for x in scene.bark_reflectance()))
+    ground, ground_albedo = bake_ground(scene, asset)   # the scene's ground: an occluder that reflects
+    ao = cached_ao(asset, textures, bark_albedo=tuple(float(x) for x in scene.bark_reflectance()), ground=ground,
+                   ground_albedo=ground_albedo)
     ao_v = np.vstack([ao["branches"][ib], ao["leaves_front"][il]]).astype(np.float64)
     e_sky = _sky_irradiance(scene, nrm)
     pred, base = ao_v * e_sky, e_sky

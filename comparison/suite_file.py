@@ -9,7 +9,8 @@ one to start your own. A suite file::
     name = "my-trees"
     description = "Our oak against the path tracer."
     alpha = 0.01                        # family-wise level of the noise-aware test
-    sections = ["animation"]            # optional report sections: animation, visibility, ao_probes, lod
+    sections = ["animation"]            # optional report sections: animation, visibility, ao_probes, lod,
+                                        # ground_shadow
     lod_study = "quick"                 # optional: the lod section's settings (comparison.lod_report.LOD_STUDIES)
     leaf_study = "quick"                # optional: the leaf study (comparison.leaf_study.STUDIES)
 
@@ -56,7 +57,7 @@ __all__ = ["FORMAT_VERSION", "SECTIONS", "load_suite", "suite_from_toml", "suite
 
 FORMAT_VERSION = 1
 #: optional report sections a suite may switch on (Suite attributes)
-SECTIONS = ("animation", "visibility", "ao_probes", "lod")
+SECTIONS = ("animation", "visibility", "ao_probes", "lod", "ground_shadow")
 _SUITE_KEYS = {"name", "description", "alpha", "sections", "leaf_study", "lod_study"}
 _EXPERIMENT_INTS = {"spp": 2, "passes": 2, "width": 1, "height": 1, "supersample": 1, "seed": 0}
 _EXPERIMENT_KEYS = {"name", "scene", "camera", "description", "thresholds", "render", "reference", "params",
@@ -248,7 +249,7 @@ def _reference_options() -> dict[str, object]:
 
     from reference.render import render_reference
 
-    skip = {"scene", "camera", "spp", "passes", "seed", "textures", "progress", "bark_textures"}
+    skip = {"scene", "camera", "spp", "passes", "seed", "textures", "progress", "bark_textures", "ground_textures"}
     return {n: p.default for n, p in inspect.signature(render_reference).parameters.items()
             if n not in skip and p.kind is inspect.Parameter.KEYWORD_ONLY}
 

@@ -117,6 +117,8 @@ class Suite:
     #: (comparison.lod_report.LOD_STUDIES key; None: "quick")
     lod: bool = False
     lod_study: str | None = None
+    #: include the leaf-shadows-on-the-ground section (comparison.ground_shadow)
+    ground_shadow: bool = False
     #: the leaf experiment's settings (comparison.leaf_study.STUDIES key), or None
     leaf_study: str | None = None
     #: family-wise level of the noise-aware test (comparison.metrics.noise), Mitsuba's 0.01 by default

@@ -8,7 +8,9 @@ visibility only where both sides shade alike, so the bark is drawn flat here (th
 flat normals, no relief): Mitsuba's normal-mapped bark carries a bump-terminator shadowing factor the
 real-time shader does not have, and parallax shifts the texture lookups. A pixel is "wrong" when
 one says lit (visibility > 0.5) and the other shadowed. Only pixels fully covered on both sides and
-with a non-zero unshadowed value count. Reported per filter and shadow-map resolution.
+with a non-zero unshadowed value count. Reported per filter and shadow-map resolution. The scene's
+ground is left out on both sides (the tree's own shadows; :mod:`comparison.ground_shadow` measures the
+leaves' shadows on the ground).
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ def _task(scene, textures, bark, camera: str, spp: int):
 
     return RenderTask(fn="comparison.executor:scene_reference", label=f"visibility {camera} reference",
                       kwargs=dict(scene=scene, camera=camera, spp=spp, passes=4, textures=textures, max_depth=2,
-                                  sky=False, bark_textures=bark))
+                                  sky=False, bark_textures=bark, ground=False))
 
 
 def visibility_reference_task(scene_name: str = "tree-dense-ci", camera: str = "near", *, size: int = 128,
@@ -67,7 +69,7 @@ def visibility_table(scene_name: str = "tree-dense-ci", camera: str = "near", *,
     from realtime.shadow import ShadowSettings
 
     scene, textures, bark = _setup(scene_name, camera, size)
-    base = dict(supersample=supersample, sky=False, ao=False)
+    base = dict(supersample=supersample, sky=False, ao=False, ground=False)
     unshadowed = render_scene(scene, camera=camera, textures=textures, bark_textures=bark,
                               options=RenderOptions(shadows=ShadowSettings(filter="off"), **base))
     executor = executor if executor is not None else InProcess()

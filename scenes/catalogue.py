@@ -15,6 +15,13 @@
 ``grove`` or ``grove-N``
     An N x N grid (default 3) of ``tree-dense-ci`` instances with jittered position, rotation and scale
     (thesis section 6.4.1); the trees are instances of one tree, not copies.
+``forest`` or ``forest-N``
+    N trees (default 100) of both bundled species (their ``-ci`` levels of detail) in Poisson-disk
+    placement on a forest-floor ground with gentle relief, and a fly-through path (:mod:`scenes.forest`).
+
+The tree scenes, the grove and the forests stand on a textured ground (:mod:`scenes.ground`: a
+``meadow`` patch of :data:`TREE_GROUND_SIZE` metres under the single trees); the ``leaf`` and ``branch``
+scenes have none.
 
 Every scene has a sun (direction and irradiance) and a sky description.
 """
@@ -29,7 +36,10 @@ from pathlib import Path
 import numpy as np
 
 from scenes.errors import CanopyError
-from scenes.scene import BarkTextureSpec, Camera, LeafQuad, Scene, Sky, Sun, TextureSetSpec, TreeInstance, load_scene
+from scenes.forest import ForestSpec
+from scenes.ground import GroundSpec, GroundTextureSpec
+from scenes.scene import (BarkTextureSpec, Camera, LeafQuad, Scene, Sky, Sun, TextureSetSpec, TreeInstance, add_forest,
+                          default_forest_ground, load_scene)
 
 __all__ = ["scene_names", "get_scene", "register_scene", "scene_summary", "tree_scene", "grove", "TREE_BARK"]
 
@@ -106,6 +116,7 @@ def _tree_sky() -> Sky:
 
 
 _TREE_CAMERAS = ("far", "near", "inside")
+_ONE_TREE_CAMERAS = _TREE_CAMERAS + ("ground-shadow",)
 
 
 def _tree_cameras(lo: np.ndarray, hi: np.ndarray, *, width: int = 512, height: int = 512) -> dict[str, Camera]:
@@ -127,8 +138,39 @@ def _tree_cameras(lo: np.ndarray, hi: np.ndarray, *, width: int = 512, height: i
             "inside": cam(inside_pos, inside_pos + np.array([-0.3, 1.0, -0.2]), 75.0)}
 
 
+#: side (metres) of the meadow under each bundled single tree: from the tree cameras its edge lies within
+#: a tenth of a degree of the horizon (the ground beyond is the Preetham sky's black lower half in both renderers)
+TREE_GROUND_SIZE = 4000.0
+
+
+def tree_ground(size: float = TREE_GROUND_SIZE, *, cells: int = 96, grading: float = 8.0) -> GroundSpec:
+    """The bundled tree scenes' ground: a flat ``meadow`` patch centred on the tree (:mod:`scenes.ground`),
+    its grid graded from about 0.2 m cells under the tree to 330 m at the edge (4 km away the edge lies
+    0.1 degrees below the horizon from the tree cameras)."""
+    return GroundSpec(size=size, cells=cells, grading=grading,
+                      texture=GroundTextureSpec(species="meadow", seed=1, resolution=512))
+
+
+def ground_shadow_camera(lo: np.ndarray, hi: np.ndarray, sun: Sun, *, width: int = 512, height: int = 512) -> Camera:
+    """The ``ground-shadow`` camera of a tree with bounds ``lo``..``hi``: it looks down at 35 degrees onto the
+    ground where the crown's shadow falls (the crown centre projected along the sun onto y = 0), from the
+    side away from the tree, so that the ground in front of it is not hidden by the crown (thesis section
+    6.3.4: the leaves' shadows on the ground)."""
+    centre = 0.5 * (lo + hi)
+    crown = np.array([centre[0], lo[1] + 0.65 * (hi[1] - lo[1]), centre[2]])
+    s = sun.unit_direction()
+    shadow = crown - s * (crown[1] / s[1])            # where the ray from the crown centre meets y = 0
+    away = np.array([shadow[0] - centre[0], 0.0, shadow[2] - centre[2]])
+    away /= max(np.linalg.norm(away), 1e-9)
+    radius = 0.5 * float(max(hi[0] - lo[0], hi[2] - lo[2]))
+    dist = 2.2 * radius + 2.0
+    position = shadow + away * dist * np.cos(np.radians(35.0)) + np.array([0.0, dist * np.sin(np.radians(35.0)), 0.0])
+    return Camera(position=tuple(map(float, position)), target=tuple(map(float, shadow)), up=(0.0, 1.0, 0.0),
+                  fov_y_deg=50.0, width=width, height=height)
+
+
 def _tree_description(tree: str) -> str:
-    return f"One generated tree ({tree}) under a sun and a Preetham sky."
+    return f"One generated tree ({tree}) on a meadow under the Preetham sky."
 
 
 def tree_scene(tree: str, *, name: str | None = None, description: str = "") -> Scene:
@@ -138,14 +180,17 @@ def tree_scene(tree: str, *, name: str | None = None, description: str = "") -> 
 
     asset = load_tree(tree)
     lo, hi = asset.bbox()
+    cameras = _tree_cameras(lo, hi)
+    sun = _tree_sun()
+    cameras["ground-shadow"] = ground_shadow_camera(lo, hi, sun)
     return Scene(name=name or tree, description=description or _tree_description(tree),
-                 cameras=_tree_cameras(lo, hi), default_camera="far", sun=_tree_sun(), sky=_tree_sky(),
-                 trees=[TreeInstance(tree=tree)], bark_textures=_bark(tree),
+                 cameras=cameras, default_camera="far", sun=sun, sky=_tree_sky(),
+                 trees=[TreeInstance(tree=tree)], bark_textures=_bark(tree), ground=tree_ground(),
                  leaf_textures=TextureSetSpec(procedural=True, species=asset.leaf_texture, seed=1, resolution=1024)).validate()
 
 
 for _tree in ("tree-dense", "tree-sparse", "tree-dense-ci", "tree-sparse-ci"):
-    register_scene(_tree, cameras=_TREE_CAMERAS, description=_tree_description(_tree))(
+    register_scene(_tree, cameras=_ONE_TREE_CAMERAS, description=_tree_description(_tree))(
         lambda _tree=_tree: tree_scene(_tree))
 
 
@@ -194,12 +239,33 @@ def grove(n: int = 3, *, tree: str = "tree-dense-ci", seed: int = 6041, spacing:
     glo, ghi = np.array([-0.5 * extent, 0.0, -0.5 * extent]), np.array([0.5 * extent, 1.2 * h, 0.5 * extent])
     return Scene(name=f"grove-{n}", description=f"A {n} x {n} grid of {tree} instances (jittered, seed {seed}).",
                  cameras=_tree_cameras(glo, ghi), default_camera="far", sun=_tree_sun(), sky=_tree_sky(), trees=trees,
-                 bark_textures=_bark(tree),
+                 bark_textures=_bark(tree), ground=tree_ground(max(TREE_GROUND_SIZE, 3.0 * extent)),
                  leaf_textures=TextureSetSpec(procedural=True, species="broadleaf", seed=1, resolution=1024)).validate()
 
 
 register_scene("grove", cameras=_TREE_CAMERAS,
                description="grove or grove-N: an N x N grid of tree instances (default 3)")(lambda: grove(3))
+
+
+def forest(n: int = 100, *, seed: int = 1) -> Scene:
+    """``n`` trees of both bundled species (:data:`scenes.forest.FOREST_SPECIES`) on a forest floor, with
+    the fly-through cameras (:func:`scenes.scene.add_forest`); one oak bark set for all trees (a scene
+    holds one bark texture set)."""
+    if not 1 <= n <= 100_000:
+        raise CanopyError(f"forest size {n}: use 1 to 100000 trees")
+    spec = ForestSpec(count=n, seed=seed).validate()
+    scene = Scene(name=f"forest-{n}", description=f"{n} trees of tree-dense-ci and tree-sparse-ci in Poisson-disk "
+                  f"placement ({spec.density:g}/ha, at least {spec.min_spacing:g} m apart, seed {seed}) on a "
+                  f"forest floor, with a fly-through path.",
+                  cameras={}, default_camera="fly-start", sun=_tree_sun(), sky=_tree_sky(),
+                  bark_textures=_bark("tree-dense-ci"), ground=default_forest_ground(spec),
+                  leaf_textures=TextureSetSpec(procedural=True, species="broadleaf", seed=1, resolution=1024))
+    return add_forest(scene, spec).validate()
+
+
+register_scene("forest", cameras=("overview", "fly-start", "fly-inside"),
+               description="forest or forest-N: N trees of both species, Poisson-disk placed on a forest floor "
+                           "(default 100)")(lambda: forest(100))
 
 
 def scene_names() -> list[str]:
@@ -213,6 +279,9 @@ def get_scene(name_or_path: str) -> Scene:
     m = re.fullmatch(r"grove-(\d+)", name_or_path)
     if m:
         return grove(int(m.group(1)))
+    m = re.fullmatch(r"forest-(\d+)", name_or_path)
+    if m:
+        return forest(int(m.group(1)))
     if name_or_path.endswith(".toml") or Path(name_or_path).exists():
         return load_scene(name_or_path)
     raise CanopyError(f"unknown scene '{name_or_path}'; known scenes: {', '.join(scene_names())} "

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-app = typer.Typer(help="Scenes: the assets both renderers draw (leaves, branches, trees, groves).",
+app = typer.Typer(help="Scenes: the assets both renderers draw (leaves, branches, trees, groves, forests, ground).",
                   no_args_is_help=True)
 
 _NAME = typer.Argument(..., help="scene name (see 'canopy scene list') or path to a scene .toml")
@@ -21,7 +21,7 @@ def list_scenes() -> None:
 
     for name in scene_names():
         cameras, description = scene_summary(name)
-        doc = description if name == "grove" else f"cameras: {', '.join(cameras)} — {description}"
+        doc = description if name in ("grove", "forest") else f"cameras: {', '.join(cameras)} — {description}"
         typer.echo(f"{name:16s} {doc}")
 
 
@@ -38,8 +38,12 @@ def build(name: str = _NAME) -> None:
     texture_set_for(scene.leaf_textures, scene.base_dir)
     if info["branches"]:
         scene.bark_texture_set()
+    ground = ""
+    if scene.ground is not None:
+        scene.ground_texture_set()
+        ground = f", ground {scene.ground.size:g} m ({info['ground']['triangles']} triangles)"
     typer.echo(f"{scene.name}: {info['triangles']} triangles, {info['vertices']} vertices, {info['leaves']} leaves, "
-               f"{info['branches']} branches {info['branches_per_level']}, {info['instances']} instance(s) "
+               f"{info['branches']} branches {info['branches_per_level']}, {info['instances']} instance(s){ground} "
                f"in {time.perf_counter() - t0:.2f} s")
 
 
@@ -111,3 +115,27 @@ def export(name: str = _NAME,
         from scenes.bark import save_bark_textures
 
         typer.echo(f"wrote {save_bark_textures(scene.bark_texture_set(), bark)}")
+
+
+@app.command("path")
+def path(name: str = _NAME, out: Path = typer.Option(..., "--out", help="camera path file to write (.toml)"),
+         keys: int = typer.Option(9, "--keys", help="key frames along the fly-through (>= 2)")) -> None:
+    """Write a forest scene's fly-through (scenes.forest.fly_path) as a camera path for 'canopy path play'
+    and the viewer's --path."""
+    import tomli_w
+
+    from scenes.atomic import write_text
+    from scenes.catalogue import get_scene
+    from scenes.errors import CanopyError
+    from scenes.forest import fly_path
+    from scenes.limits import check_int, check_output_file
+
+    out = check_output_file(out, name="--out", suffixes=(".toml",))
+    keys = check_int(keys, name="--keys", minimum=2, maximum=10_000)
+    scene = get_scene(name)
+    if scene.forest is None:
+        raise CanopyError(f"scene '{scene.name}' has no forest; the fly-through path belongs to forest-N scenes "
+                          f"and scene files with a [forest] table")
+    data = {"format": "canopy-camera-path", "version": 1, "interpolation": "catmull-rom", "scene": scene.name,
+            "keys": fly_path(scene.forest, ground=scene.ground, keys=keys)}
+    typer.echo(f"wrote {write_text(out, tomli_w.dumps(data))} ({keys} keys, {scene.forest.path_seconds:g} s)")
