@@ -144,7 +144,9 @@ def lod_section(out_dir, *, study: str = "quick", thresholds: dict | None = None
 
     from realtime.shadow import ShadowSettings
 
-    opts = dict(supersample=cfg["supersample"], shadows=ShadowSettings(size=1024))
+    # the tree alone on both sides (as the sun-visibility section): the ground is the same at every level
+    # and would only dilute the levels' differences
+    opts = dict(supersample=cfg["supersample"], shadows=ShadowSettings(size=1024), ground=False)
     out_dir = __import__("pathlib").Path(out_dir) / "lod"
     out_dir.mkdir(parents=True, exist_ok=True)
     level_cams = []
@@ -166,7 +168,8 @@ def lod_section(out_dir, *, study: str = "quick", thresholds: dict | None = None
     for j, (k, size, crop, cam) in enumerate(level_cams):
         name = f"lod-L{k}"
         sc = replace(scene, cameras={**scene.cameras, name: cam})
-        ref = render_reference(sc, camera=name, spp=cfg["spp"], passes=cfg["passes"], textures=textures).mean
+        ref = render_reference(sc, camera=name, spp=cfg["spp"], passes=cfg["passes"], textures=textures,
+                               ground=False).mean
         m_lod_full = compare_images(full[j], with_lod[j])["metrics"]
         m_lod_ref = compare_images(ref, with_lod[j])["metrics"]
         m_full_ref = compare_images(ref, full[j])["metrics"]

@@ -25,19 +25,19 @@ def _scene():
 
 def test_all_at_l0_is_the_full_render():
     sc = _scene()
-    a = render_scene(sc, options=RenderOptions(supersample=1, ao=False))
-    b = render_scene(sc, options=RenderOptions(supersample=1, ao=False, lod=FULL))
+    a = render_scene(sc, options=RenderOptions(supersample=1, ao=False, ground=False))
+    b = render_scene(sc, options=RenderOptions(supersample=1, ao=False, ground=False, lod=FULL))
     np.testing.assert_array_equal(a, b)
     anim = AnimationParams(wind=(0.05, 0.0, 0.02), wind_strength=1.0, time=1.3)
-    a = render_scene(sc, options=RenderOptions(supersample=1, ao=False, animation=anim))
-    b = render_scene(sc, options=RenderOptions(supersample=1, ao=False, animation=anim, lod=FULL))
+    a = render_scene(sc, options=RenderOptions(supersample=1, ao=False, ground=False, animation=anim))
+    b = render_scene(sc, options=RenderOptions(supersample=1, ao=False, ground=False, animation=anim, lod=FULL))
     np.testing.assert_array_equal(a, b)
 
 
 def test_coarsest_level_draws_its_triangles_and_covers_the_same_crowns():
     sc = _scene()
     cam = sc.camera("far")
-    r = SceneRenderer(sc, options=RenderOptions(supersample=1, ao=False, lod=COARSEST))
+    r = SceneRenderer(sc, options=RenderOptions(supersample=1, ao=False, ground=False, lod=COARSEST))
     try:
         r.select_lod(cam, height_px=cam.height)
         levels = r.lods[0].levels
@@ -45,8 +45,8 @@ def test_coarsest_level_draws_its_triangles_and_covers_the_same_crowns():
         assert levels[-1].triangles < 0.25 * levels[0].triangles
     finally:
         r.release()
-    full = render_scene(sc, options=RenderOptions(supersample=1, ao=False))
-    coarse = render_scene(sc, options=RenderOptions(supersample=1, ao=False, lod=COARSEST))
+    full = render_scene(sc, options=RenderOptions(supersample=1, ao=False, ground=False))
+    coarse = render_scene(sc, options=RenderOptions(supersample=1, ao=False, ground=False, lod=COARSEST))
     # measured (llvmpipe, 96x96, this grove): coverage 0.110 at L0, 0.121 / 0.140 / 0.168 at L1 / L2 / L3,
     # mean green 0.1048 at L0, 0.1031 / 0.1019 / 0.1003: the area is preserved, but a tenth of the leaves
     # at 3.2 x their size overlap each other less, so they cover more of the crown (the lod section of
@@ -64,7 +64,7 @@ def test_contrast_correction_lowers_the_leaf_colour_spread():
     imgs = {}
     for cc in (True, False):
         lod = LodSettings(switch_px=(1e6, 5e5, 2e5), contrast_correction=cc)
-        imgs[cc] = render_scene(sc, options=RenderOptions(supersample=1, ao=False, lod=lod, draw_branches=False))
+        imgs[cc] = render_scene(sc, options=RenderOptions(supersample=1, ao=False, ground=False, lod=lod, draw_branches=False))
     spread = {}
     for cc, img in imgs.items():
         covered = img[..., 3] > 0.99
