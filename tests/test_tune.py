@@ -81,9 +81,6 @@ def test_recovers_known_parameters(tmp_path, mitsuba_variant):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="issue 16: with tree-dense-ci on its ground the 24-trial AO tuning keeps "
-                   "the defaults (held-out relMSE 0.011269 tuned and default, llvmpipe); the AO preset needs "
-                   "re-deriving for the ground (the sunlit ground's bounce is not an AO knob)")
 def test_ao_preset_lowers_the_held_out_error(tmp_path, mitsuba_variant):
     """Against path-traced references (small images, few samples, a small budget), the tuned AO, sky and
     indirect-sun parameters beat the defaults on the views the fit never saw."""
@@ -91,7 +88,9 @@ def test_ao_preset_lowers_the_held_out_error(tmp_path, mitsuba_variant):
     from comparison.tune.run import run_tune
 
     spec = preset("ao", size=64, spp=128)
-    result = run_tune(spec, tmp_path / "ao", trials=24, quiet=True)
+    # with tree-dense-ci on its ground, 24 trials kept the defaults; 40 give held out 0.01127 -> 0.00968
+    # (train 0.00845 -> 0.00817; CPU box, llvmpipe, llvm_ad_rgb, 38 s with the references)
+    result = run_tune(spec, tmp_path / "ao", trials=40, quiet=True)
     assert result["held_out"]["tuned"] < result["held_out"]["default"]
     assert result["train"]["tuned"] <= result["train"]["default"]
     data = json.loads((tmp_path / "ao" / "metrics.json").read_text())
