@@ -348,7 +348,7 @@ class SceneRenderer:
 
             gtex = (ground_textures or scene.ground_texture_set()).validate("ground texture set")
             mesh = scene.ground_mesh()
-            self.ground = GroundDraw(ctx, mesh, gtex, self._ground_ao(mesh.vertex_count), keep=self._keep)
+            self.ground = GroundDraw(ctx, mesh, gtex, self._ground_ao(mesh), keep=self._keep)
             self._corners = np.concatenate([self._corners, self.ground.corners])
         if options.animation is not None:
             # bent trees leave their rest-pose bounds: grow the shadow fit and the culling spheres by
@@ -563,7 +563,7 @@ class SceneRenderer:
                 ao_front, ao_back = self._mesh_ao(d.asset, d.is_leaf, n_full, d.vertex_map)
                 d.vbo.write(_vertex_bytes(d.mesh.positions, d.mesh.normals, d.uvs, ao_front, ao_back))
             if self.ground is not None:
-                self.ground.set_ao(self._ground_ao(self.ground.mesh.vertex_count))
+                self.ground.set_ao(self._ground_ao(self.ground.mesh))
         if self.thesis and self.sky_specular is not None:
             self._update_sky_specular()
         if "hl2" in changed and self.thesis:
@@ -602,16 +602,30 @@ class SceneRenderer:
                                                 ground=ground, ground_albedo=ground_albedo)
         return self._ao_cache[key]
 
-    def _ground_ao(self, n: int) -> np.ndarray | None:
-        """The ground vertices' AO: the tree bake's ground term when the scene is one tree placed at the
-        origin (its bake's ground is the scene's, :func:`realtime.bake.cache.bake_ground`), else None (1)."""
+    def _ground_ao(self, ground) -> np.ndarray | None:
+        """The AO of the vertices of the ground mesh ``ground``: the tree bake's ground term when the scene
+        is one tree placed at the origin (its bake's ground is the scene's,
+        :func:`realtime.bake.cache.bake_ground`); for trees
+        placed several times (groves, forests), each tree's baked ground patch carried to every instance
+        and composed (:func:`realtime.bake.ground_ao.instanced_ground_ao`); None (1) without AO."""
         if not self.options.ao:
             return None
+        n = ground.vertex_count
         trees = [a for a in self.assets if a.instances and a.branches.triangle_count + a.leaves.triangle_count]
-        if len(trees) != 1 or len(trees[0].instances) != 1 or not np.allclose(trees[0].instances[0], np.eye(4)):
-            return None
-        ao = self._ao_bake(trees[0], self.textures).get("ground")
-        return ao if ao is not None and len(ao) == n else None
+        if len(trees) == 1 and len(trees[0].instances) == 1 and np.allclose(trees[0].instances[0], np.eye(4)):
+            ao = self._ao_bake(trees[0], self.textures).get("ground")
+            return ao if ao is not None and len(ao) == n else None
+        from realtime.bake.cache import bake_ground
+        from realtime.bake.ground_ao import instanced_ground_ao
+
+        ao = np.ones((n, 3))
+        for a in trees:
+            patch_ao = self._ao_bake(a, self.textures).get("ground")
+            patch, _ = bake_ground(self.scene, a)
+            if patch_ao is None or patch is None:
+                continue
+            ao *= instanced_ground_ao(ground.positions, patch.positions, patch_ao, a.instances)
+        return ao.astype(np.float32)
 
     def _keep(self, resource):
         self._resources.append(resource)
