@@ -22,7 +22,8 @@ def bake_ground(scene, asset: TreeAsset):
     A tree placed once, unrotated and unscaled, bakes with the scene's own ground mesh, so the bake's
     ground AO is the real-time ground's (:attr:`realtime.bake.ao.AOBake.ground`). A tree placed several
     times (a grove, a forest) bakes in object space over a flat local patch of the scene's ground
-    texture albedo, three crown widths across (the neighbouring trees are not in its bake)."""
+    texture albedo, three crown widths across (the neighbouring trees are not in its bake); the real-time
+    ground takes that patch's AO under every instance (:mod:`realtime.bake.ground_ao`)."""
     if scene.ground is None:
         return None, None
     from scenes.ground import GroundSpec, ground_mesh
