@@ -72,7 +72,7 @@ def forest_pictures(name: str = "forest-1000", *, size: int = 512) -> None:
     for cam in ("overview", "fly-start", "fly-inside"):
         scene.cameras[cam] = replace(scene.camera(cam), width=size, height=size)
         frames.append(render_scene(scene, camera=cam, options=RenderOptions(supersample=2)))
-    lum = frames[1][..., :3] @ np.array([0.2126, 0.7152, 0.0722])   # the exposure of the fly-through view
+    lum = luminance(frames[1])   # the exposure of the fly-through view
     s = 0.5 / np.median(lum[frames[1][..., 3] > 0.5])
     write_png(f"docs/images/{name}.png", np.concatenate([tonemap(f[..., :3], scale=s) for f in frames], axis=1))
     print(f"{name}: 3 views at {size}x{size} (2x2 supersampled) in {time.perf_counter() - t0:.1f} s")

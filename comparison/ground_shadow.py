@@ -15,6 +15,7 @@ not). A pixel is wrong when one side calls it lit (visibility > 0.5) and the oth
 from __future__ import annotations
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -29,28 +30,32 @@ GROUND_SHADOW_MAX_WRONG = 0.03
 
 def ground_shadow_table(scene_name: str = "tree-dense-ci", camera: str = "ground-shadow", *, size: int = 128,
                         spp: int = 64, filters=("pcf", "poisson12", "vsm"), sizes=(1024, 2048, 4096),
-                        supersample: int = 4, out_dir=None) -> dict:
-    from comparison.visibility import _flat_bark
+                        supersample: int = 4, out_dir=None, executor=None) -> dict:
+    """The table; the reference renders on ``executor`` (:mod:`comparison.executor`; None: in this process)."""
+    from comparison.executor import InProcess, RenderTask
+    from comparison.visibility import flat_bark
     from realtime.forward import RenderOptions, render_scene
     from realtime.shadow import ShadowSettings
-    from reference.render import render_reference
     from scenes.catalogue import get_scene
+    from scenes.colour import luminance as lum
     from scenes.textures import texture_set_for
 
     scene = get_scene(scene_name)
     scene.cameras[camera] = replace(scene.camera(camera), width=size, height=size)
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
-    bark = _flat_bark(scene.bark_texture_set())
-    ground = _flat_bark(scene.ground_texture_set())
+    bark = flat_bark(scene.bark_texture_set())
+    ground = flat_bark(scene.ground_texture_set())
     base = dict(supersample=supersample, sky=False, ao=False)
     kw = dict(camera=camera, textures=textures, bark_textures=bark, ground_textures=ground)
     off = ShadowSettings(filter="off")
     unshadowed = render_scene(scene, options=RenderOptions(shadows=off, **base), **kw)
     ground_only = render_scene(scene, options=RenderOptions(shadows=off, draw_branches=False, draw_leaves=False,
                                                             **base), **kw)
-    ref = render_reference(scene, camera=camera, spp=spp, passes=4, textures=textures, max_depth=2, sky=False,
-                           bark_textures=bark, ground_textures=ground)
-    lum = lambda img: img[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
+    executor = executor if executor is not None else InProcess()
+    task = RenderTask(fn="comparison.executor:scene_reference", label=f"ground shadow {camera} reference",
+                      kwargs=dict(scene=scene, camera=camera, spp=spp, passes=4, textures=textures, max_depth=2,
+                                  sky=False, bark_textures=bark, ground_textures=ground))
+    ref = SimpleNamespace(mean=executor.get(task)["mean"])
     l0 = lum(unshadowed)
     on_ground = np.abs(l0 - lum(ground_only)) <= 1e-5 * np.maximum(l0, 1e-6)
     valid = on_ground & (unshadowed[..., 3] == 1.0) & (ref.mean[..., 3] > 0.999) & (l0 > 1e-6)

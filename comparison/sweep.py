@@ -234,12 +234,12 @@ def _task(p: dict, leaves: _Leaves):
 
 def check_sweep_options(spec_path: str | Path, out: str | Path) -> tuple[SweepSpec, Path]:
     """The spec and the output folder, checked before any work."""
-    from comparison.validate import _check_replaceable  # noqa: PLC2701 (one rule for replaceable outputs)
+    from comparison.validate import check_replaceable
     from scenes.limits import check_output_dir
 
     spec = load_sweep_spec(spec_path)
     out = check_output_dir(out, name="--out")
-    _check_replaceable(out)
+    check_replaceable(out)
     return spec, out
 
 
@@ -250,13 +250,13 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, workers: int | None = Non
     from rich.console import Console
 
     from comparison.executor import check_executor_options, open_executor
-    from comparison.validate import _check_replaceable  # noqa: PLC2701
+    from comparison.validate import check_replaceable
     from scenes.atomic import atomic_dir
 
     workers, scheduler = check_executor_options(workers=workers, scheduler=scheduler)
     points = sweep_points(spec)
     out_dir = Path(out_dir)
-    _check_replaceable(out_dir)
+    check_replaceable(out_dir)
     console = console or Console(stderr=True, quiet=quiet)
     with atomic_dir(out_dir) as staging:
         if executor is not None:

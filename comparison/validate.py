@@ -281,11 +281,11 @@ def check_validate_options(suite: Suite, *, out: str | Path, spp: int | None = N
     if only is not None and not only:
         raise CanopyError("--only '': give an experiment name prefix, or leave --only out")
     out = check_output_dir(out, name="--out")
-    _check_replaceable(out)
+    check_replaceable(out)
     return out, spp, resolution
 
 
-def _check_replaceable(out: Path) -> None:
+def check_replaceable(out: Path) -> None:
     """``out`` may be replaced by a new run: missing, empty, or an earlier run's output; its parent is
     writable (the new run is written beside it, then swapped in)."""
     import os
@@ -335,7 +335,7 @@ def run_suite(suite: Suite, out_dir: str | Path, *, variant: str | None = None, 
         if not picked and not ("leaf".startswith(only) and suite.leaf_study):
             raise CanopyError(f"suite '{suite.name}' has no experiment starting with '{only}'; it has "
                               f"{', '.join(e.name for e in suite.experiments)}")
-    _check_replaceable(Path(out_dir))
+    check_replaceable(Path(out_dir))
     from comparison.executor import check_executor_options, open_executor
 
     workers, scheduler = check_executor_options(workers=workers, scheduler=scheduler)
@@ -465,7 +465,7 @@ def _run_suite_into(suite: Suite, out_dir: Path, *, variant: str | None = None, 
 
         t0 = time.perf_counter()
         with console.status("leaf shadows on the ground: shadow map against ray-traced visibility"):
-            table = ground_shadow_table(out_dir=out_dir)
+            table = ground_shadow_table(out_dir=out_dir, executor=executor)
         default = next(r for r in table["rows"] if r["filter"] == "poisson12" and r["size"] == 2048)
         bound = GROUND_SHADOW_MAX_WRONG
         table["thresholds"] = {"poisson12@2048 wrong_fraction": {"max": bound}}

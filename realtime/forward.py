@@ -44,7 +44,8 @@ from scenes.mesh import compute_tangents
 from scenes.scene import Scene
 from scenes.textures import LeafTextureSet, texture_set_for, uv_rows
 
-__all__ = ["RenderOptions", "SceneRenderer", "MeshDraw", "AnimatedMesh", "VERTEX_LAYOUT", "render_scene"]
+__all__ = ["RenderOptions", "SceneRenderer", "MeshDraw", "AnimatedMesh", "VERTEX_LAYOUT", "vertex_format", "vertex_bytes",
+           "make_texture", "render_scene"]
 
 _HERE = Path(__file__).parent
 MAX_FRAMEBUFFER = 8192
@@ -164,7 +165,7 @@ class RenderOptions:
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_ao_front", 3), ("in_ao_back", 3))
 
 
-def _vertex_format(*names: str) -> tuple[str, ...]:
+def vertex_format(*names: str) -> tuple[str, ...]:
     """A moderngl buffer format for the attributes ``names`` of :data:`VERTEX_LAYOUT` (all when none
     are named), the others skipped, followed by the attribute names: ``("24x 2f 3f 3f", "in_uv", ...)``."""
     names = names or tuple(n for n, _ in VERTEX_LAYOUT)
@@ -182,7 +183,7 @@ def _vertex_format(*names: str) -> tuple[str, ...]:
     return (" ".join(parts), *[n for n, _ in VERTEX_LAYOUT if n in names])
 
 
-def _vertex_bytes(positions, normals, uvs, ao_front, ao_back) -> bytes:
+def vertex_bytes(positions, normals, uvs, ao_front, ao_back) -> bytes:
     """The static vertex buffer's contents, columns in :data:`VERTEX_LAYOUT` order."""
     columns = (positions, normals, uvs, ao_front, ao_back)
     for (name, size), col in zip(VERTEX_LAYOUT, columns):
@@ -230,7 +231,7 @@ BARK_UNITS = {"u_bark_albedo_map": 16, "u_bark_normal": 17, "u_bark_height": 18}
 SKY_SPECULAR_UNIT = 19
 
 
-def _texture(ctx, image: np.ndarray, *, alpha_cutoff: float | None = None, repeat: bool = False):
+def make_texture(ctx, image: np.ndarray, *, alpha_cutoff: float | None = None, repeat: bool = False):
     """A trilinear-filtered float texture; with ``alpha_cutoff``, mipmaps keep the alpha-test coverage
     (:mod:`realtime.mipmaps`); ``repeat`` tiles it (bark), else texture coordinates clamp (leaves)."""
     import moderngl
@@ -331,9 +332,9 @@ class SceneRenderer:
         self._lighting: dict = {}
         self._vp_key = None
         self._vp = None
-        self.albedo = self._keep(_texture(ctx, textures.albedo, alpha_cutoff=options.alpha_cutoff))
-        self.translucency = self._keep(_texture(ctx, textures.translucency))
-        self.bark_maps = {unit: self._keep(_texture(ctx, image, repeat=True)) for unit, image in zip(
+        self.albedo = self._keep(make_texture(ctx, textures.albedo, alpha_cutoff=options.alpha_cutoff))
+        self.translucency = self._keep(make_texture(ctx, textures.translucency))
+        self.bark_maps = {unit: self._keep(make_texture(ctx, image, repeat=True)) for unit, image in zip(
             BARK_UNITS.values(), (self.bark.albedo, self.bark.normal, self.bark.height))}
         self.thesis_textures: dict[int, object] = {}
         self.tangent_buffers: dict[int, object] = {}   # mesh index -> tangent vbo (thesis shader, static leaves)
@@ -411,7 +412,7 @@ class SceneRenderer:
         if options.flip_v and is_leaf:
             uvs[:, 1] = 1.0 - uvs[:, 1]
         ao_front, ao_back = self._mesh_ao(asset, is_leaf, full_mesh.vertex_count, vertex_map)
-        vbo = self._keep(ctx.buffer(_vertex_bytes(mesh.positions, mesh.normals, uvs, ao_front, ao_back)))
+        vbo = self._keep(ctx.buffer(vertex_bytes(mesh.positions, mesh.normals, uvs, ao_front, ao_back)))
         ibo = self._keep(ctx.buffer(mesh.indices.astype(np.uint32).tobytes()))
         if level or a_index in self.lods:
             inst = self._lod_buffers[(a_index, level)][0]
@@ -465,14 +466,14 @@ class SceneRenderer:
             tex.repeat_x = tex.repeat_y = False
             return tex
 
-        units = {8: ("u_normal", _texture(ctx, textures.normal)),
-                 9: ("u_back_albedo", _texture(ctx, np.asarray(textures.back_albedo)[..., :3])),
-                 10: ("u_back_normal", _texture(ctx, textures.back_normal)),
-                 11: ("u_back_translucency", _texture(ctx, textures.back_translucency)),
+        units = {8: ("u_normal", make_texture(ctx, textures.normal)),
+                 9: ("u_back_albedo", make_texture(ctx, np.asarray(textures.back_albedo)[..., :3])),
+                 10: ("u_back_normal", make_texture(ctx, textures.back_normal)),
+                 11: ("u_back_translucency", make_texture(ctx, textures.back_translucency)),
                  12: ("u_hl2_front_lit", array(maps["front_lit"])),
                  13: ("u_hl2_back_lit", array(maps["back_lit"])),
-                 14: ("u_hl2_tint_front", _texture(ctx, maps["tint_front"])),
-                 15: ("u_hl2_tint_back", _texture(ctx, maps["tint_back"]))}
+                 14: ("u_hl2_tint_front", make_texture(ctx, maps["tint_front"])),
+                 15: ("u_hl2_tint_back", make_texture(ctx, maps["tint_back"]))}
         self.thesis_uniforms = {name: unit for unit, (name, _) in units.items()}
         self.thesis_uniforms.update(u_ior=float(self.material.ior),
                                     u_translucency_model=leaf_shading.TRANSLUCENCY_MODELS[opt.translucency_model])
@@ -561,7 +562,7 @@ class SceneRenderer:
             for d in self.meshes:
                 n_full = (d.asset.leaves if d.is_leaf else d.asset.branches).vertex_count
                 ao_front, ao_back = self._mesh_ao(d.asset, d.is_leaf, n_full, d.vertex_map)
-                d.vbo.write(_vertex_bytes(d.mesh.positions, d.mesh.normals, d.uvs, ao_front, ao_back))
+                d.vbo.write(vertex_bytes(d.mesh.positions, d.mesh.normals, d.uvs, ao_front, ao_back))
             if self.ground is not None:
                 self.ground.set_ao(self._ground_ao(self.ground.mesh))
         if self.thesis and self.sky_specular is not None:
@@ -648,7 +649,7 @@ class SceneRenderer:
                 inst = shadow_inst if shadow else view
                 if not shadow:
                     extra = [(dither, "1f/i", "in_lod_dither")]
-            content = [(d.vbo, *_vertex_format()), (inst, "16f/i", "in_model"), *extra]
+            content = [(d.vbo, *vertex_format()), (inst, "16f/i", "in_model"), *extra]
             if k in self.tangent_buffers and k not in self.animated:
                 content.append((self.tangent_buffers[k], "4f", "in_tangent"))
             if k in self.animated:
@@ -659,7 +660,7 @@ class SceneRenderer:
                     out = a.current(parity)
                     moved = (out, "3f 3f 4f", "in_position", "in_normal", "in_tangent") \
                         if self.thesis or not d.is_leaf else (out, "3f 3f 16x", "in_position", "in_normal")
-                    content = [moved, (d.vbo, *_vertex_format("in_uv", "in_ao_front", "in_ao_back")),
+                    content = [moved, (d.vbo, *vertex_format("in_uv", "in_ao_front", "in_ao_back")),
                                (inst, "16f/i", "in_model"), *extra]
             self._vaos[key] = self._keep(self.ctx.vertex_array(prog, content, d.ibo, skip_errors=True))
         vao = self._vaos[key]
@@ -691,7 +692,7 @@ class SceneRenderer:
             key = ("feedback", k)
             if key not in self._vaos:
                 self._vaos[key] = self._keep(self.ctx.vertex_array(fb.program, [
-                    (d.vbo, *_vertex_format("in_position", "in_normal")), (d.vbo, *_vertex_format("in_uv")),
+                    (d.vbo, *vertex_format("in_position", "in_normal")), (d.vbo, *vertex_format("in_uv")),
                     (a.attributes, "4f 1f 4f", "in_tangent", "in_branch", "in_weights")], skip_errors=True))
             a.animation.bind(fb.program, leaves=d.is_leaf, time=self.time)
             fb.use_target()

@@ -23,7 +23,7 @@ class GroundDraw:
     albedo, normal and height maps; :meth:`draw` renders it with the bark program."""
 
     def __init__(self, ctx, mesh, textures, ao: np.ndarray | None, *, keep):
-        from realtime.forward import _texture, _vertex_bytes
+        from realtime.forward import make_texture, vertex_bytes
 
         self.mesh = mesh
         self.textures = textures
@@ -32,14 +32,14 @@ class GroundDraw:
         n = mesh.vertex_count
         ao = np.ones((n, 3), np.float32) if ao is None else np.asarray(ao, np.float32)
         self.ao = ao
-        self.vbo = keep(ctx.buffer(_vertex_bytes(mesh.positions, mesh.normals, mesh.uvs, ao, ao)))
+        self.vbo = keep(ctx.buffer(vertex_bytes(mesh.positions, mesh.normals, mesh.uvs, ao, ao)))
         self.ibo = keep(ctx.buffer(mesh.indices.astype(np.uint32).tobytes()))
         self.tangents = keep(ctx.buffer(np.asarray(mesh.tangents, np.float32).tobytes()))
         self.instance = keep(ctx.buffer(np.eye(4, dtype=np.float32).tobytes()))
         # per-pass animation's vertex inputs, all zero: the ground does not bend (an unbound vec4 input
         # would read (0, 0, 0, 1), a full weight on the last level)
         self.still = keep(ctx.buffer(np.zeros((n, 5), np.float32).tobytes()))
-        self.maps = [keep(_texture(ctx, image, repeat=True))
+        self.maps = [keep(make_texture(ctx, image, repeat=True))
                      for image in (textures.albedo, textures.normal, textures.height)]
         self._ctx = ctx
         self._keep = keep
@@ -51,17 +51,17 @@ class GroundDraw:
 
     def set_ao(self, ao: np.ndarray | None) -> None:
         """Re-write the per-vertex AO (None: 1), e.g. after the bounce albedos changed."""
-        from realtime.forward import _vertex_bytes
+        from realtime.forward import vertex_bytes
 
         m = self.mesh
         self.ao = np.ones((m.vertex_count, 3), np.float32) if ao is None else np.asarray(ao, np.float32)
-        self.vbo.write(_vertex_bytes(m.positions, m.normals, m.uvs, self.ao, self.ao))
+        self.vbo.write(vertex_bytes(m.positions, m.normals, m.uvs, self.ao, self.ao))
 
     def vao(self, prog):
-        from realtime.forward import _vertex_format
+        from realtime.forward import vertex_format
 
         if prog.glo not in self._vaos:
-            content = [(self.vbo, *_vertex_format()), (self.instance, "16f/i", "in_model"),
+            content = [(self.vbo, *vertex_format()), (self.instance, "16f/i", "in_model"),
                        (self.tangents, "4f", "in_tangent"), (self.still, "1f 4f", "in_branch", "in_weights")]
             self._vaos[prog.glo] = self._keep(self._ctx.vertex_array(prog, content, self.ibo, skip_errors=True))
         return self._vaos[prog.glo]

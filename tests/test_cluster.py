@@ -55,7 +55,7 @@ def _small_suite():
     from comparison.suites import get_suite
 
     s = get_suite("quick")
-    return replace(s, leaf_study=None, visibility=False, ao_probes=False, animation=False,
+    return replace(s, leaf_study=None, visibility=False, ao_probes=False, animation=False, ground_shadow=False, lod=False,
                    experiments=tuple(e for e in s.experiments if e.name.startswith("leaf"))[:2])
 
 
