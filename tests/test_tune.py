@@ -144,7 +144,9 @@ def test_resume_after_sigint_loses_and_repeats_nothing(tmp_path):
 def test_two_processes_share_one_study(tmp_path):
     spec = _spec_file(tmp_path)
     db = tmp_path / "shared.db"
-    procs = [subprocess.Popen(CANOPY + ["tune", str(spec), "--out", str(tmp_path / f"w{k}"), "--trials", "12",
+    # 60 trials of a 32x32 real-time "reference" (a few seconds): enough that neither process can finish
+    # the study alone while the other is still importing (with 12, a box under load let one do all)
+    procs = [subprocess.Popen(CANOPY + ["tune", str(spec), "--out", str(tmp_path / f"w{k}"), "--trials", "60",
                                         "--storage", f"sqlite:///{db}", "--worker", str(k), "--sampler", "random",
                                         "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for k in (0, 1)]
@@ -156,7 +158,7 @@ def test_two_processes_share_one_study(tmp_path):
     assert mine[0] and mine[1], "both processes ran trials"
     assert not mine[0] & mine[1]
     assert mine[0] | mine[1] == done
-    assert len(done) >= 12
+    assert len(done) >= 60
 
 
 @pytest.mark.parametrize("change, needle", [
