@@ -161,8 +161,8 @@ relative error below the baseline's. Failures: {e('; '.join(aop['failures']) or 
     if lod:
         status = "<span class=pass>pass</span>" if lod["passed"] else "<span class=fail>FAIL</span>"
         rows = "".join(f"<tr><td>L{r['level']}</td><td class=num>{r['size_px']:.1f}</td><td class=num>{r['distance_m']:.1f}</td>"
-                       f"<td class=num>{_fmt(r['relmse_vs_full'])}</td><td class=num>{_fmt(r['flip_vs_full'])}</td>"
-                       f"<td class=num>{_fmt(r['flip_vs_reference'])}</td><td class=num>{_fmt(r['full_flip_vs_reference'])}</td></tr>"
+                       f"<td class=num>{format_value(r['relmse_vs_full'])}</td><td class=num>{format_value(r['flip_vs_full'])}</td>"
+                       f"<td class=num>{format_value(r['flip_vs_reference'])}</td><td class=num>{format_value(r['full_flip_vs_reference'])}</td></tr>"
                        for r in lod["levels"])
         pop = lod["popping"]
         parts.append(f"""<div class=exp id=lod><h2>levels of detail — {status}</h2>
