@@ -24,3 +24,9 @@ def test_lod_section_end_to_end(tmp_path):
     # an impossible bound fails, with a one-line reason
     assert not res["passed"] and res["failures"][0].startswith("lod popping_excess")
     assert set(LOD_THRESHOLDS) == set(LOD_STUDIES)
+    # the validation report renders the section (a table row per level)
+    from comparison.report import render_report
+
+    page = render_report({"suite": "t", "passed": False, "environment": {}, "timings_s": {}, "experiments": {},
+                          "lod": res})
+    assert "levels of detail" in page and page.count("<tr><td>L") == len(res["levels"])
