@@ -341,6 +341,7 @@ class SceneRenderer:
         if self.thesis:
             self._thesis_setup(textures)
         self.shadow = ShadowPass(ctx, self._shadow_settings(), vertex_defines=self.vertex_defines)
+        self.shadow_camera = None   # the camera of the last begin_frame: the cascades are fitted to it
         self.world_points = _world_points(self.assets)
         self._corners = np.concatenate([a.instance_corners() for a in self.assets])
         self.ground = None
@@ -526,9 +527,13 @@ class SceneRenderer:
                         sigma_a_rgb=tuple(x * k for x in m.sigma_a_rgb), sigma_s_rgb=tuple(x * k for x in m.sigma_s_rgb))
 
     def _shadow_settings(self) -> ShadowSettings:
-        """``options.shadows`` (default :class:`ShadowSettings`), with the bias and the filter radius of
-        ``options.params`` when that is given."""
+        """``options.shadows`` (default :class:`ShadowSettings`), its "auto" cascades resolved for the
+        scene (:func:`realtime.shadow.cascades_for`: a forest gets cascades, one tree the single map), with
+        the bias and the filter radius of ``options.params`` when that is given."""
+        from realtime.shadow import cascades_for
+
         base = self.options.shadows or ShadowSettings()
+        base = replace(base, cascades=cascades_for(self.scene, base))
         if self.options.params is None:
             return base
         p = self.params
@@ -747,6 +752,7 @@ class SceneRenderer:
         (:meth:`write_frame_block`) and the levels of detail (:meth:`select_lod`) for an image
         ``height_px`` high."""
         self.write_frame_block(camera)
+        self.shadow_camera = camera
         self.select_lod(camera, height_px=height_px)
 
     def select_lod(self, camera, *, height_px: int) -> None:
@@ -788,8 +794,10 @@ class SceneRenderer:
         self.albedo.use(0)
         if self.lods and not self._lod_selected:
             raise CanopyError("levels of detail: call SceneRenderer.select_lod(camera, height_px=...) before the frame")
+        cam = self.shadow_camera   # cascades: fitted to the frame's camera and clip planes (begin_frame)
+        near, far = self.view_projection(cam)[1:] if cam is not None else (None, None)
         self.shadow.render(self.draw_calls(shadow=True), self.shadow_points(), np.asarray(self.lighting()["sun_dir"]),
-                           alpha_cutoff=self.options.alpha_cutoff)
+                           alpha_cutoff=self.options.alpha_cutoff, camera=cam, near=near, far=far)
 
     def lighting(self) -> dict:
         """The sun and sky terms every pass uses, computed when the scene's sun or sky changed (the
