@@ -112,17 +112,18 @@ def animation_works() -> tuple[bool, str]:
 
 def target_configs(smoke: bool, animated: bool):
     from realtime.bench import BenchConfig
+    from realtime.shadow import FOREST_CASCADES
 
     if smoke:
         return [BenchConfig("targets", "thesis reference (1 tree)", width=96, height=64, animated=animated,
                             shadow_size=1024),
                 BenchConfig("targets", "100 trees", trees=4, width=128, height=72, animated=animated, shadow_size=1024),
                 BenchConfig("targets", "1,000 trees with LOD", trees=9, width=128, height=72, animated=animated,
-                            lod=True, camera="ground", shadow_size=1024)]
+                            lod=True, camera="ground", shadow_size=1024, cascades=FOREST_CASCADES)]
     return [BenchConfig("targets", "thesis reference (1 tree)", animated=animated),
             BenchConfig("targets", "100 trees", trees=100, width=1920, height=1080, animated=animated),
             BenchConfig("targets", "1,000 trees with LOD", trees=1000, width=1920, height=1080, animated=animated,
-                        lod=True, camera="ground")]
+                        lod=True, camera="ground", cascades=FOREST_CASCADES)]
 
 
 def table(results: list[dict]) -> str:

@@ -24,11 +24,13 @@ Experiments (thesis Table 6.1, Figs. 6.10-6.13):
 * ``animation``: static against animated (transform feedback once per frame, and per pass), and the
   simplified animation of Table 6.1;
 * ``trees``: 1, 4, 16 and 100 instanced trees (a grove of tree-dense);
-* ``shadow``: shadow maps of 1024, 2048 and 4096 texels;
+* ``shadow``: shadow maps of 1024, 2048 and 4096 texels, and 2048 in :data:`realtime.shadow.FOREST_CASCADES`
+  cascades (the casters drawn once per cascade);
 * ``resolution``: 1024x768 and 1920x1080;
 * ``camera``: the camera moving from far to inside the crown (Fig. 6.10);
 * ``lod``: groves of 100 and 1,000 animated trees at 1920x1080 from a walker's camera, with levels of
-  detail (:mod:`realtime.lod`) and without.
+  detail (:mod:`realtime.lod`) and without, all with :data:`realtime.shadow.FOREST_CASCADES` cascaded
+  shadow maps (a walker's view of a forest is what cascades are for).
 
 ``floor`` is not an experiment of its own: it adds the floor to the others.
 
@@ -48,7 +50,7 @@ import numpy as np
 
 from realtime.forward import RenderOptions
 from realtime.pipeline import Pipeline, PipelineSettings
-from realtime.shadow import ShadowSettings
+from realtime.shadow import FOREST_CASCADES, ShadowSettings
 from scenes.errors import CanopyError
 from scenes.scene import Camera, Scene
 
@@ -79,6 +81,7 @@ class BenchConfig:
     camera_t: float = 0.0  # 0 = far .. 1 = inside, along the path of Fig. 6.10
     lod: bool = False    # levels of detail (realtime.lod) in the renderer
     feedback_buffers: int = 1   # 2: ping-pong transform-feedback outputs (RenderOptions.feedback_buffers)
+    cascades: int = 1    # cascaded shadow maps (ShadowSettings.cascades; the forest walks use FOREST_CASCADES)
 
 
 @dataclass
@@ -177,11 +180,14 @@ def bench_configs(*, experiments=EXPERIMENTS, tree_counts=(1, 4, 16, 100), resol
             out += [BenchConfig(e, f"{n} trees", trees=n) for n in tree_counts]
         elif e == "shadow":
             out += [BenchConfig(e, f"shadow {n}", shadow_size=n) for n in shadow_sizes]
+            if 2048 in shadow_sizes:   # what cascades cost: the same tree, its shadow casters drawn per cascade
+                out.append(BenchConfig(e, f"shadow 2048 x{FOREST_CASCADES} cascades", cascades=FOREST_CASCADES))
         elif e == "resolution":
             out += [BenchConfig(e, f"{w}x{h}", width=w, height=h) for w, h in resolutions]
         elif e == "lod":
             out += [BenchConfig(e, f"{n} trees{' LOD' if lod else ''}", trees=n, width=1920, height=1080, animated=True,
-                                camera="ground", lod=lod) for n in lod_tree_counts for lod in (True, False)]
+                                camera="ground", lod=lod, cascades=FOREST_CASCADES)
+                    for n in lod_tree_counts for lod in (True, False)]
         elif e == "camera":
             out += [BenchConfig(e, f"camera {t:.2f}", camera_t=t) for t in np.linspace(0.0, 1.0, camera_steps)]
         else:
@@ -250,7 +256,8 @@ def bench_render_options(cfg: BenchConfig, params) -> RenderOptions:
         from realtime.lod import LodSettings
 
         extra["lod"] = LodSettings()
-    return RenderOptions(supersample=1, shading=cfg.shading, params=params, shadows=ShadowSettings(size=cfg.shadow_size),
+    return RenderOptions(supersample=1, shading=cfg.shading, params=params, shadows=ShadowSettings(size=cfg.shadow_size,
+                                                                                          cascades=cfg.cascades),
                          animation=animation, animation_mode=cfg.animation_mode,
                          feedback_buffers=cfg.feedback_buffers, **extra)
 
@@ -278,7 +285,7 @@ def _floor(pipe, cam, cfg: BenchConfig, ctx, *, frames: int, warmup: int, flush_
     from realtime.floor import FloorFrame
     from realtime.shadow import fit_sun_projection
 
-    floor = FloorFrame(pipe, shadow_size=cfg.shadow_size)
+    floor = FloorFrame(pipe, shadow_size=cfg.shadow_size, cascades=pipe.renderer.shadow.cascade_count)
     try:
         near, far = pipe.renderer.near_far(cam)
         vp = view_projection(cam, near=near, far=far).T.astype(np.float32).tobytes()

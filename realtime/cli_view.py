@@ -28,6 +28,8 @@ def view(scene: str = typer.Argument("tree-dense", help="scene name or path to a
          height: int = typer.Option(720, help="window height (pixels)"),
          render_scale: float = typer.Option(1.0, "--render-scale", help="pipeline resolution / window resolution"),
          shadow_size: int = typer.Option(2048, "--shadow-size", help="shadow map size: 1024, 2048 or 4096"),
+         shadow_cascades: str = typer.Option("auto", "--shadow-cascades",
+                                             help="cascaded shadow maps: 1 to 4, or auto (forests 3, other scenes 1)"),
          ao: bool = typer.Option(True, "--ao/--no-ao", help="baked ambient occlusion (first bake is slow, cached)"),
          backend: str = typer.Option("pyglet", help="moderngl-window backend: pyglet or glfw"),
          path: Path = typer.Option(None, "--path", help="load this camera path (.toml/.json) for playback (P)"),
@@ -39,8 +41,10 @@ def view(scene: str = typer.Argument("tree-dense", help="scene name or path to a
          params_save_to: Path = typer.Option(None, "--params-save-to", help="file the GUI's 'save parameters' writes (default: --params, else shading-params.toml)"),
          lod: bool = typer.Option(False, "--lod/--no-lod", help="levels of detail for the trees (realtime.lod)")) -> None:
     """Open SCENE in a window: fly camera (WASD + mouse), GUI for every pass and parameter, frame times."""
+    from realtime.shadow import parse_cascades
     from realtime.viewer.app import ViewerOptions, format_stats, run_viewer
 
+    cascades = parse_cascades(shadow_cascades)
     if params is not None:
         from realtime.params import load_params
 
@@ -48,7 +52,8 @@ def view(scene: str = typer.Argument("tree-dense", help="scene name or path to a
     stats = run_viewer(ViewerOptions(scene=scene, camera=camera, width=width, height=height,
                                      render_scale=render_scale, backend=backend, frames=frames,
                                      screenshot=screenshot, path=path, record_to=record_to,
-                                     shadow_size=shadow_size, ao=ao, vsync=vsync, params=params,
+                                     shadow_size=shadow_size, shadow_cascades=cascades, ao=ao, vsync=vsync,
+                                     params=params,
                                      params_save_to=params_save_to, lod=lod))
     typer.echo(format_stats(stats))
 
@@ -108,13 +113,15 @@ def play(scene: str = typer.Argument(..., help="scene name or path to a scene .t
          height: int = typer.Option(360, help="image height"),
          shadow_size: int = typer.Option(2048, "--shadow-size", help="shadow map size: 1024, 2048 or 4096"),
          shadow_filter: str = typer.Option("poisson12", "--shadow-filter", help="off, pcf, poisson12 or vsm"),
+         shadow_cascades: str = typer.Option("auto", "--shadow-cascades",
+                                             help="cascaded shadow maps: 1 to 4, or auto (forests 3, other scenes 1)"),
          ao: bool = typer.Option(True, "--ao/--no-ao", help="baked ambient occlusion (first bake is slow, cached)"),
          pattern: str = typer.Option("frame_{:05d}.png", help="file name pattern ({} = frame number)"),
          quiet: bool = typer.Option(False, "--quiet", help="no progress output")) -> None:
     """Render PATH through SCENE's demo pipeline to OUT/frame_00000.png ... (headless, tone mapped)."""
     from realtime.camera_path import CameraPath, check_pattern, frame_count, render_sequence
     from realtime.forward import MAX_FRAMEBUFFER, RenderOptions
-    from realtime.shadow import ShadowSettings
+    from realtime.shadow import ShadowSettings, parse_cascades
     from scenes.catalogue import get_scene
     from scenes.limits import check_float, check_image_size, check_output_dir
 
@@ -123,7 +130,7 @@ def play(scene: str = typer.Argument(..., help="scene name or path to a scene .t
     fps = check_float(fps, name="--fps", minimum=0.0, exclusive_minimum=True, maximum=1000.0,
                       unit="frames per second")
     check_image_size(width, height, name="frame", max_side=MAX_FRAMEBUFFER, fix="lower --width and --height")
-    shadows = ShadowSettings(size=shadow_size, filter=shadow_filter).validate()
+    shadows = ShadowSettings(size=shadow_size, filter=shadow_filter, cascades=parse_cascades(shadow_cascades)).validate()
     cam_path = CameraPath.load(path)
     frame_count(cam_path.duration, fps)  # a bounded number of frames
     sc = get_scene(scene)

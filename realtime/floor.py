@@ -6,7 +6,8 @@ A :class:`FloorFrame` is built from a pipeline and shares its vertex, index and 
 * the transform-feedback pass (animated pipelines in ``"feedback"`` mode): a pass-through capture of
   the same vertices in the same 10-float layout (position, normal, tangent);
 * the shadow pass: every mesh with the instances the pipeline's last frame drew in its shadow pass
-  (levels of detail: that frame's selection), into a depth-only map of the pipeline's shadow size;
+  (levels of detail: that frame's selection), into a depth-only map of the pipeline's shadow size,
+  once per cascade into the tiles of the same atlas (:func:`realtime.shadow.atlas_layout`);
 * the depth and colour passes: every mesh with the instances of the last frame's view (levels of
   detail: that frame's selection; no frustum culling of trees without levels), constant colour;
 * the post chain: one full-screen triangle with a constant fragment shader per full-screen pass of the
@@ -45,7 +46,7 @@ def fullscreen_pass_sizes(pipe) -> list[tuple[int, int]]:
 class FloorFrame:
     """Trivial-shader twin of ``pipe`` (which must stay alive while this is used)."""
 
-    def __init__(self, pipe, *, shadow_size: int) -> None:
+    def __init__(self, pipe, *, shadow_size: int, cascades: int = 1) -> None:
         import moderngl
 
         from realtime.glsl import load_glsl
@@ -81,7 +82,10 @@ class FloorFrame:
                                                             "in_normal")]))
                 self.feedback.append((vao, out, a.vertex_count))
         w, h = pipe.width, pipe.height
-        self.shadow_depth = keep(ctx.depth_texture((shadow_size, shadow_size)))
+        from realtime.shadow import atlas_layout
+
+        atlas, self.shadow_viewports = atlas_layout(int(cascades), int(shadow_size))
+        self.shadow_depth = keep(ctx.depth_texture(atlas))
         self.fbo_shadow = keep(ctx.framebuffer(depth_attachment=self.shadow_depth))
         self.depth = keep(ctx.depth_texture((w, h)))
         self.hdr = keep(ctx.texture((w, h), 4, dtype="f4"))
@@ -110,10 +114,12 @@ class FloorFrame:
         self.fbo_shadow.clear(depth=1.0)
         self.geo["u_view_proj"].write(shadow_proj_bytes)
         r = self.pipe.renderer
-        for vao, k in self.vaos[True]:
-            n = r.instances(k, shadow=True)[1]
-            if n:
-                vao.render(mgl.TRIANGLES, instances=n)
+        for viewport in self.shadow_viewports:
+            ctx.viewport = viewport
+            for vao, k in self.vaos[True]:
+                n = r.instances(k, shadow=True)[1]
+                if n:
+                    vao.render(mgl.TRIANGLES, instances=n)
         self.fbo_main.use()
         ctx.viewport = (0, 0, self.pipe.width, self.pipe.height)
         self.fbo_main.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)

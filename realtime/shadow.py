@@ -50,7 +50,8 @@ from realtime.glsl import load_glsl
 from scenes.errors import CanopyError
 
 __all__ = ["ShadowSettings", "SHADOW_FILTERS", "SHADOW_SIZES", "MAX_CASCADES", "FOREST_CASCADES", "fit_sun_projection",
-           "cascade_splits", "slice_corners", "slice_sphere", "sun_view", "fit_cascade", "Cascade", "cascades_for",
+           "cascade_splits", "slice_corners", "slice_sphere", "sun_view", "fit_cascade", "fit_cascades", "Cascade", "cascades_for",
+           "parse_cascades", "atlas_layout",
            "ShadowPass"]
 
 _HERE = Path(__file__).parent
@@ -256,6 +257,17 @@ def fit_cascades(points: np.ndarray, sun_dir: np.ndarray, camera, near: float, f
             for a, b in zip(splits[:-1], splits[1:])]
 
 
+def parse_cascades(text) -> int | str:
+    """A ``--shadow-cascades`` value: "auto" or a whole number 1 to :data:`MAX_CASCADES`."""
+    t = str(text).strip().lower()
+    if t == "auto":
+        return "auto"
+    if not t.isdigit() or not 1 <= int(t) <= MAX_CASCADES:
+        raise CanopyError(f"--shadow-cascades {text}: use 1 to {MAX_CASCADES}, or auto (forests get {FOREST_CASCADES}, "
+                          f"other scenes 1)")
+    return int(t)
+
+
 def cascades_for(scene, settings: "ShadowSettings") -> int:
     """The number of cascades ``settings`` asks for on ``scene``: its ``cascades``, or for "auto"
     :data:`FOREST_CASCADES` when the scene is a forest (``scene.forest``: :mod:`scenes.forest`, the
@@ -269,6 +281,13 @@ def cascades_for(scene, settings: "ShadowSettings") -> int:
 def _atlas_grid(cascades: int) -> tuple[int, int]:
     """Columns and rows of the atlas's tiles: 1 x 1, 2 x 1, 2 x 2 (3 cascades leave one tile unused)."""
     return (1, 1) if cascades == 1 else (2, 1) if cascades == 2 else (2, 2)
+
+
+def atlas_layout(cascades: int, size: int) -> tuple[tuple[int, int], list[tuple[int, int, int, int]]]:
+    """The depth atlas of ``cascades`` maps of ``size`` texels: its (width, height) and each cascade's
+    viewport (x, y, width, height), cascade ``i`` in column ``i % 2``, row ``i // 2``."""
+    cols, rows = _atlas_grid(int(cascades))
+    return (cols * size, rows * size), [((i % cols) * size, (i // cols) * size, size, size) for i in range(cascades)]
 
 
 class ShadowPass:
@@ -314,8 +333,7 @@ class ShadowPass:
         for r in reversed(self._maps):
             r.release()
         n, k = self.settings.size, self.cascade_count
-        cols, rows = _atlas_grid(k)
-        self.atlas = (cols * n, rows * n)
+        self.atlas, self.viewports = atlas_layout(k, n)
         self.depth = self.ctx.depth_texture(self.atlas)
         self.depth.compare_func = "<="
         self.depth.filter = (moderngl.LINEAR, moderngl.LINEAR)
@@ -441,9 +459,8 @@ class ShadowPass:
         else:
             self.ctx.viewport = (0, 0, *self.atlas)
             target.clear(1.0, 1.0, 0.0, 0.0, depth=1.0)
-            cols, _ = _atlas_grid(len(self.cascades))
-            for i, c in enumerate(self.cascades):
-                self.ctx.viewport = ((i % cols) * s.size, (i // cols) * s.size, s.size, s.size)
+            for c, viewport in zip(self.cascades, self.viewports):
+                self.ctx.viewport = viewport
                 w.write("u_view_proj", c.view_proj.T.astype(np.float32).tobytes())
                 for make_vao, instances, is_leaf in draws:
                     w.set("u_alpha_test", int(is_leaf))

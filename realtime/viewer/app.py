@@ -59,6 +59,8 @@ class ViewerOptions:
     record_to: Path | None = None
     record_interval: float = 0.5
     shadow_size: int = 2048
+    #: shadow cascades: 1 to 4, or "auto" (a forest gets realtime.shadow.FOREST_CASCADES, other scenes 1)
+    shadow_cascades: int | str = "auto"
     #: the forward pass's baked ambient occlusion (the first bake of a big tree takes a while; cached)
     ao: bool = True
     vsync: bool = True
@@ -94,8 +96,8 @@ class Viewer:
         from realtime.params import ShadingParams, load_params
 
         self.params = load_params(options.params) if options.params is not None else ShadingParams()
-        self.render_options = RenderOptions(supersample=1, shadows=ShadowSettings(size=options.shadow_size).validate(),
-                                            params=self.params)
+        self.render_options = RenderOptions(supersample=1, shadows=ShadowSettings(
+            size=options.shadow_size, cascades=options.shadow_cascades).validate(), params=self.params)
         self.render_options.ao = bool(options.ao)
         if options.lod:
             from realtime.lod import LodSettings
@@ -201,7 +203,7 @@ class Viewer:
         renderer = self.pipeline.renderer
         new = replace(renderer.shadow.settings, size=int(size)).validate()
         old = renderer.shadow
-        renderer.shadow = ShadowPass(self.ctx, new)
+        renderer.shadow = ShadowPass(self.ctx, new, vertex_defines=renderer.vertex_defines)
         old.release()
         self.render_options.shadows = renderer.options.shadows = new
 
@@ -441,7 +443,7 @@ def check_viewer_options(options: ViewerOptions) -> ViewerOptions:
         raise CanopyError(f"render scale {options.render_scale}: choose 0.1 to 2")
     if not (options.record_interval > 0 and options.record_interval < 3600):
         raise CanopyError(f"--interval {options.record_interval}: choose a number of seconds in (0, 3600)")
-    ShadowSettings(size=options.shadow_size).validate()
+    ShadowSettings(size=options.shadow_size, cascades=options.shadow_cascades).validate()
     return options
 
 

@@ -47,7 +47,8 @@ PIPELINE_RANGES = {
     "shaft_strength": (0.0, 1.0),
     "edge_threshold": (0.001, 1.0, "log"),
 }
-SHADOW_RANGES = {"bias_constant": (0.0, 10.0), "bias_slope": (0.0, 10.0), "poisson_radius": (0.0, 8.0)}
+SHADOW_RANGES = {"bias_constant": (0.0, 10.0), "bias_slope": (0.0, 10.0), "poisson_radius": (0.0, 8.0),
+                 "cascade_split": (0.0, 1.0), "cascade_blend": (0.0, 0.5)}
 
 
 def field_kind(value) -> str | None:
@@ -319,7 +320,7 @@ def _draw_sun(viewer, imgui) -> None:
                 viewer.status = str(exc)
 
 def _draw_shadows(viewer, imgui) -> None:
-    from realtime.shadow import SHADOW_FILTERS, SHADOW_SIZES
+    from realtime.shadow import MAX_CASCADES, SHADOW_FILTERS, SHADOW_SIZES
 
     s = viewer.pipeline.renderer.shadow.settings
     names = list(SHADOW_FILTERS)
@@ -330,8 +331,12 @@ def _draw_shadows(viewer, imgui) -> None:
     hit, i = imgui.combo("map size", sizes.index(str(s.size)), sizes)
     if hit:
         viewer.set_shadow_settings(size=SHADOW_SIZES[i])
+    counts = [str(k) for k in range(1, MAX_CASCADES + 1)]   # the renderer resolved "auto" (realtime.shadow)
+    hit, i = imgui.combo("cascades", viewer.pipeline.renderer.shadow.cascade_count - 1, counts)
+    if hit:
+        viewer.set_shadow_settings(cascades=i + 1)
     edited = replace(s)
-    changed = edit_dataclass(edited, skip=("size", "filter"), ranges=SHADOW_RANGES, id_prefix="shadow.")
+    changed = edit_dataclass(edited, skip=("size", "filter", "cascades"), ranges=SHADOW_RANGES, id_prefix="shadow.")
     if changed:
         viewer.set_shadow_settings(**{k: getattr(edited, k) for k in changed})
 
