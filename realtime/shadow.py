@@ -50,7 +50,7 @@ from realtime.glsl import load_glsl
 from scenes.errors import CanopyError
 
 __all__ = ["ShadowSettings", "SHADOW_FILTERS", "SHADOW_SIZES", "MAX_CASCADES", "FOREST_CASCADES", "fit_sun_projection",
-           "cascade_splits", "slice_corners", "slice_sphere", "sun_view", "fit_cascade", "fit_cascades", "Cascade", "cascades_for",
+           "cascade_splits", "slice_corners", "slice_sphere", "sun_view", "fit_cascade", "fit_cascades", "Cascade", "SunFrame", "sun_frame", "cascades_for",
            "parse_cascades", "atlas_layout",
            "ShadowPass"]
 
@@ -128,13 +128,23 @@ def _ortho(cx: float, cy: float, half: float, near: float, far: float) -> np.nda
     return proj
 
 
+def _sun_box(points: np.ndarray, sun_dir: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    """:func:`sun_view` of ``points`` and their bounds (lo, hi) in that view's coordinates."""
+    view, radius = sun_view(points, sun_dir)
+    p = np.c_[points, np.ones(len(points))] @ view.T
+    return view, radius, p[:, :3].min(axis=0), p[:, :3].max(axis=0)
+
+
 def fit_sun_projection(points: np.ndarray, sun_dir: np.ndarray, *, margin: float = 1.02
                        ) -> tuple[np.ndarray, float, float]:
     """The light view-projection (4x4, OpenGL clip space) of an orthographic sun camera enclosing
     ``points`` (N x 3, world), its texel-independent width (metres) and depth range (metres)."""
-    view, radius = sun_view(points, sun_dir)
-    p = np.c_[points, np.ones(len(points))] @ view.T
-    lo, hi = p[:, :3].min(axis=0), p[:, :3].max(axis=0)
+    return _fit_box(*_sun_box(points, sun_dir), margin=margin)
+
+
+def _fit_box(view: np.ndarray, radius: float, lo: np.ndarray, hi: np.ndarray, *, margin: float = 1.02
+             ) -> tuple[np.ndarray, float, float]:
+    """:func:`fit_sun_projection` from :func:`_sun_box`'s result."""
     half = 0.5 * max(hi[0] - lo[0], hi[1] - lo[1]) * margin
     cx, cy = 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])
     near, far = -hi[2] - 0.01 * radius, -lo[2] + 0.01 * radius   # eye looks down -z
@@ -238,22 +248,40 @@ def fit_cascade(view: np.ndarray, scene_fit: tuple[np.ndarray, float, float], sc
     return Cascade(_ortho(cx, cy, r, z_near, z_far) @ view, near, far, texel, z_far - z_near, "slice")
 
 
+@dataclass(frozen=True)
+class SunFrame:
+    """What the cascades take from the sun and the casters, computed once per sun and scene
+    (:func:`sun_frame`): the fixed sun view, the scene's single-map fit, the casters' nearest depth
+    towards the sun (sun-eye metres) and the 8 corners of the casters' world bounding box."""
+
+    view: np.ndarray
+    scene_fit: tuple
+    scene_near: float
+    corners: np.ndarray
+
+
+def sun_frame(points: np.ndarray, sun_dir: np.ndarray) -> SunFrame:
+    """:class:`SunFrame` of the casters ``points`` (N x 3 world) under the sun ``sun_dir``."""
+    view, radius, lo, hi = _sun_box(points, sun_dir)
+    a, b = points.min(axis=0), points.max(axis=0)
+    corners = np.array([[x, y, z] for x in (a[0], b[0]) for y in (a[1], b[1]) for z in (a[2], b[2])])
+    return SunFrame(view, _fit_box(view, radius, lo, hi), float(-hi[2]) - 0.01 * radius, corners)
+
+
 def fit_cascades(points: np.ndarray, sun_dir: np.ndarray, camera, near: float, far: float, *, count: int,
-                 lam: float, size: int, scene_fit=None) -> list[Cascade]:
+                 lam: float, size: int, frame: SunFrame | None = None) -> list[Cascade]:
     """The ``count`` cascades of ``camera`` (clip planes ``near``, ``far``) for the casters ``points``
     (N x 3 world points bounding every caster and where its shadow can fall): the slices of
-    :func:`cascade_splits` between ``near`` and the farthest view depth of ``points`` (beyond it no
-    shadow falls), each fitted by :func:`fit_cascade`. ``scene_fit``: :func:`fit_sun_projection` of
-    ``points`` if already computed."""
-    view, radius = sun_view(points, sun_dir)
-    scene_fit = scene_fit if scene_fit is not None else fit_sun_projection(points, sun_dir)
-    z = points @ view[2, :3] + view[2, 3]
-    scene_near = float(-z.max()) - 0.01 * radius
+    :func:`cascade_splits` between ``near`` and the farthest view depth of the points' bounding box
+    (beyond it no shadow falls), each fitted by :func:`fit_cascade`. ``frame``: :func:`sun_frame` of
+    ``points`` and ``sun_dir`` if already computed (then ``points`` is not read: per frame the cost
+    does not grow with the scene)."""
+    frame = frame if frame is not None else sun_frame(points, sun_dir)
     eye, _, _, fwd = _camera_frame(camera)
-    reach = float(((points - eye) @ fwd).max())
+    reach = float(((frame.corners - eye) @ fwd).max())
     shadow_far = min(far, reach) if reach > near * 1.01 else far
     splits = cascade_splits(near, shadow_far, count=count, lam=lam)
-    return [fit_cascade(view, scene_fit, scene_near, camera, float(a), float(b), size=size)
+    return [fit_cascade(frame.view, frame.scene_fit, frame.scene_near, camera, float(a), float(b), size=size)
             for a, b in zip(splits[:-1], splits[1:])]
 
 
@@ -370,10 +398,13 @@ class ShadowPass:
         s = self.settings
         key = (tuple(float(x) for x in sun_dir), s.size, s.bias_constant, s.bias_slope)
         # the fit changes only with the sun, the settings or the points (held, so "is" cannot see a new
-        # array at a recycled address)
-        if key != self._fit_key or points is not self._fit_points:
-            self._scene_fit = fit_sun_projection(points, sun_dir)
-            self.light_view_proj, width_m, depth_m = self._scene_fit
+        # array at a recycled address; equal contents, as a renderer's shadow points with a ground are
+        # each frame, keep the fit)
+        old = self._fit_points
+        if key != self._fit_key or (points is not old and not (old is not None and old.shape == points.shape
+                                                               and np.array_equal(old, points))):
+            self._sun_frame = sun_frame(points, sun_dir)
+            self.light_view_proj, width_m, depth_m = self._sun_frame.scene_fit
             texel_m = width_m / s.size
             self.bias = (s.bias_constant * texel_m / depth_m, s.bias_slope * texel_m / depth_m)
             self._light_bytes = self.light_view_proj.T.astype(np.float32).tobytes()
@@ -393,7 +424,7 @@ class ShadowPass:
         if ckey == self._cascade_key:
             return
         self.cascades = fit_cascades(points, sun_dir, camera, float(near), float(far), count=k,
-                                     lam=float(s.cascade_split), size=s.size, scene_fit=self._scene_fit)
+                                     lam=float(s.cascade_split), size=s.size, frame=self._sun_frame)
         self._cascade_uniforms = self._lookup_uniforms(camera)
         self._cascade_key = ckey
 

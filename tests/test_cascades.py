@@ -96,7 +96,11 @@ def test_every_slice_point_projects_inside_its_cascade():
     cascades = fit_cascades(pts, SUN, cam, near, far, count=4, lam=0.75, size=2048)
     assert len(cascades) == 4
     assert [c.fitted for c in cascades[:3]] == ["slice"] * 3    # the near ones fitted to their slices
-    reach = float(((pts - np.asarray(cam.position)) @ (np.subtract(cam.target, cam.position) / 10.0)).max())
+    fwd = np.subtract(cam.target, cam.position) / 10.0
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    reach = float(((box - np.asarray(cam.position)) @ fwd).max())     # the casters' box's farthest depth
+    assert reach >= float(((pts - np.asarray(cam.position)) @ fwd).max())
     assert cascades[-1].far_depth == pytest.approx(min(far, reach))   # no slice past the last shadow
     scene_fit = fit_sun_projection(pts, SUN)
     for c in cascades:
