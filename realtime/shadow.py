@@ -171,6 +171,13 @@ def _camera_frame(camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
     return np.asarray(camera.position, np.float64), view[0, :3], view[1, :3], -view[2, :3]
 
 
+def _eye_forward(camera) -> tuple[np.ndarray, np.ndarray]:
+    """The eye and the unit view direction (the per-frame part of :func:`_camera_frame`)."""
+    eye = np.asarray(camera.position, np.float64)
+    f = np.asarray(camera.target, np.float64) - eye
+    return eye, f / math.sqrt(float(f @ f))
+
+
 def _half_extent(camera, depth: float) -> tuple[float, float]:
     """Half width and half height (metres) of ``camera``'s view at view depth ``depth``."""
     if camera.ortho_size is not None:
@@ -197,7 +204,7 @@ def slice_sphere(camera, near: float, far: float) -> tuple[np.ndarray, float]:
     ``z = (n + f)(1 + a^2) / 2`` with ``a`` the corners' tangent (perspective; capped at ``f``), or at
     the middle (orthographic). The radius follows from the view's shape alone, so it does not change
     when the camera turns."""
-    eye, _, _, fwd = _camera_frame(camera)
+    eye, fwd = _eye_forward(camera)
     wn, hn = _half_extent(camera, near)
     wf, hf = _half_extent(camera, far)
     if camera.ortho_size is not None:
@@ -277,7 +284,7 @@ def fit_cascades(points: np.ndarray, sun_dir: np.ndarray, camera, near: float, f
     ``points`` and ``sun_dir`` if already computed (then ``points`` is not read: per frame the cost
     does not grow with the scene)."""
     frame = frame if frame is not None else sun_frame(points, sun_dir)
-    eye, _, _, fwd = _camera_frame(camera)
+    eye, fwd = _eye_forward(camera)
     reach = float(((frame.corners - eye) @ fwd).max())
     shadow_far = min(far, reach) if reach > near * 1.01 else far
     splits = cascade_splits(near, shadow_far, count=count, lam=lam)
@@ -449,7 +456,7 @@ class ShadowPass:
             blend = c.far_depth - float(s.cascade_blend) * (c.far_depth - c.near_depth)
             params[i] = (s.bias_constant * c.texel_m / c.depth_m, s.bias_slope * c.texel_m / c.depth_m,
                          c.far_depth, blend if i < len(self.cascades) - 1 else c.far_depth)
-        eye, _, _, fwd = _camera_frame(camera)
+        eye, fwd = _eye_forward(camera)
         return {"u_cascade_view_proj": mats.tobytes(), "u_cascade_tile": tiles.tobytes(),
                 "u_cascade_params": params.tobytes(),
                 "u_cascade_depth_plane": (float(fwd[0]), float(fwd[1]), float(fwd[2]), float(-fwd @ eye))}
