@@ -198,7 +198,7 @@ def _render(scene, cam, shadows, *, ground=True, focus=None):
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         r.draw(big)
         img = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(H * SS, W * SS, 4)[::-1]
-        cascades, (near, far) = list(r.shadow.cascades), r.view_projection(big)[1:]
+        cascades, near = list(r.shadow.cascades), r.view_projection(big)[1]
     finally:
         for x in (fbo, depth, color):
             x.release()
@@ -277,5 +277,29 @@ def test_cascades_need_the_frames_camera():
         assert r.shadow.cascade_count == FOREST_CASCADES
         with pytest.raises(CanopyError, match="begin_frame"):
             r.render_shadows()
+    finally:
+        r.release()
+
+
+def test_live_changes_reallocate_the_atlas():
+    """What the viewer's shadow panel does: new settings on a live renderer take effect at the next
+    shadow pass, which re-allocates the atlas (2 x 2 tiles for 3 cascades) and, for VSM, its moments."""
+    from realtime.forward import RenderOptions, SceneRenderer
+    from scenes.catalogue import get_scene
+
+    sc = get_scene("forest-3")
+    r = SceneRenderer(sc, options=RenderOptions(supersample=1, ao=False, shadows=ShadowSettings(size=1024, cascades=1)))
+    try:
+        cam = replace(sc.camera("fly-inside"), width=64, height=48)
+        r.begin_frame(cam, height_px=48)
+        r.render_shadows()
+        assert r.shadow.depth.size == (1024, 1024) and r.shadow.cascades == [] and r.shadow.moments is None
+        r.shadow.settings = replace(r.shadow.settings, cascades=3, filter="vsm").validate()
+        r.render_shadows()
+        assert r.shadow.depth.size == (2048, 2048) and len(r.shadow.cascades) == 3
+        assert r.shadow.moments.size == (2048, 2048)
+        r.shadow.settings = replace(r.shadow.settings, cascades=2, filter="pcf").validate()
+        r.render_shadows()
+        assert r.shadow.depth.size == (2048, 1024) and len(r.shadow.cascades) == 2
     finally:
         r.release()
