@@ -187,8 +187,11 @@ def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[i
     from realtime.context import get_context
     from realtime.pipeline import Pipeline, PipelineSettings
 
+    from realtime.shadow import FOREST_CASCADES
+
+    # the forest walk profiles as its target configuration renders: with the forest's cascades
     cfg = BenchConfig("profile", name, trees=trees, width=size[0], height=size[1], animated=animated, lod=lod,
-                      camera="ground" if trees > 1 else "far")
+                      camera="ground" if trees > 1 else "far", cascades=FOREST_CASCADES if lod and trees > 1 else 1)
     ctx = get_context()
     scene = bench_scene(tree, trees)
     log(f"profile: {name} ({trees} trees, {size[0]}x{size[1]}, {renders} renders)")
