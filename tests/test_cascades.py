@@ -228,7 +228,8 @@ def forest_walk():
     split = cascades[1].far_depth                     # the first two cascades: "near the camera"
     corners = slice_corners(cam, near, split)
     focus = np.vstack([corners, corners + 100.0 * np.asarray(sc.sun.unit_direction())])   # and the casters sunwards
-    out = {"csm": csm, "single2048": _render(sc, cam, ShadowSettings(cascades=1))[0],
+    csm4, cascades4, _ = _render(sc, cam, ShadowSettings(cascades=4))
+    out = {"csm": csm, "csm4": csm4, "single2048": _render(sc, cam, ShadowSettings(cascades=1))[0],
            "single4096": _render(sc, cam, ShadowSettings(cascades=1, size=4096))[0],
            "focused4096": _render(sc, cam, ShadowSettings(cascades=1, size=4096), focus=focus)[0]}
     # ground pixels: covered with the ground, empty without it (no tree in front)
@@ -238,7 +239,8 @@ def forest_walk():
     depth = (y0 - pos[1]) / d[..., 1] * (d @ fwd)     # view depth of the ground plane under the camera
     lit = np.maximum(off[..., :3].sum(-1), 1e-9)
     vis = {k: img[..., :3].sum(-1) / lit for k, img in out.items()}
-    return {"vis": vis, "ground": ground, "depth": depth, "split": split, "cascades": cascades}
+    return {"vis": vis, "ground": ground, "depth": depth, "split": split, "cascades": cascades,
+            "cascades4": cascades4}
 
 
 def test_cascades_sharpen_the_shadow_near_the_camera(forest_walk):
@@ -246,7 +248,8 @@ def test_cascades_sharpen_the_shadow_near_the_camera(forest_walk):
     against a 4096 map fitted to those slices alone (2-4x finer texels than the near cascades, 8-20x
     finer than the 2048 map of the whole forest). The filter's footprint is a fixed number of texels
     (``poisson_radius``), so the error against the sharp reference measures the penumbra's width: the
-    cascades must at least halve the single map's mean squared visibility error (measured: about 7x)."""
+    cascades must at least halve the single map's mean squared visibility error (measured: 10x,
+    0.0014 against 0.0141)."""
     fw = forest_walk
     assert [c.fitted for c in fw["cascades"]][:2] == ["slice", "slice"]
     near = fw["ground"] & (fw["depth"] > 0) & (fw["depth"] < fw["split"])
@@ -257,15 +260,19 @@ def test_cascades_sharpen_the_shadow_near_the_camera(forest_walk):
 
 
 def test_cascades_keep_the_far_shadow(forest_walk):
-    """The fraction of ground in shadow beyond the second split, against the 4096 map of the whole
-    forest: the cascades (there: the last one, which for this camera is the forest's own map) come at
-    least as close as the 2048 single map (1e-3 of slack for the cross-fade band)."""
+    """The fraction of ground in shadow beyond the second split of 3 cascades, against the 4096 map of
+    the whole forest: 3 cascades (there: the last one, for this camera the forest's own map) and 4
+    cascades (there: a third fitted to its slice, then the forest's map) come at least as close as the
+    2048 single map (1e-3 of slack for the cross-fade band). A caster range or a shadow reach cut too
+    short would lose far shadows and fail this."""
     fw = forest_walk
+    assert [c.fitted for c in fw["cascades4"]] == ["slice", "slice", "slice", "scene"]
     far = fw["ground"] & (fw["depth"] > fw["split"])
     assert far.sum() > 500
-    frac = {k: float(np.mean(1.0 - fw["vis"][k][far])) for k in ("csm", "single2048", "single4096")}
+    frac = {k: float(np.mean(1.0 - fw["vis"][k][far])) for k in ("csm", "csm4", "single2048", "single4096")}
     assert 0.05 < frac["single4096"] < 0.95, frac     # a view with shadows and light in it
-    assert abs(frac["csm"] - frac["single4096"]) <= abs(frac["single2048"] - frac["single4096"]) + 1e-3, frac
+    for k in ("csm", "csm4"):
+        assert abs(frac[k] - frac["single4096"]) <= abs(frac["single2048"] - frac["single4096"]) + 1e-3, frac
 
 
 def test_cascades_need_the_frames_camera():
