@@ -401,6 +401,10 @@ class SceneRenderer:
                     if mesh.triangle_count == 0 or not on:
                         continue
                     self._add_mesh(a_index, asset, mesh, is_leaf, level, vmap, full[is_leaf], inst)
+        #: the far level's impostors (realtime.impostor_draw.ImpostorDraws), or None
+        self.impostors = None
+        if any(lods.impostor_level is not None for lods in self.lods.values()):
+            self._setup_impostors()
 
     def _add_mesh(self, a_index: int, asset, mesh, is_leaf: bool, level: int, vertex_map, full_mesh, inst) -> None:
         """Upload one mesh (a level of ``asset``'s branches or leaves; ``vertex_map``: its vertices in
@@ -434,6 +438,46 @@ class SceneRenderer:
             spare = self._keep(ctx.buffer(reserve=mesh.vertex_count * 10 * 4)) \
                 if int(options.feedback_buffers) == 2 and not self.per_pass else None
             self.animated[len(self.meshes) - 1] = AnimatedMesh(anim, attrs, out, mesh.vertex_count, spare)
+
+    def _setup_impostors(self) -> None:
+        """Bake every level-of-detail asset's impostor with this renderer's own full-detail meshes,
+        maps and AO (:func:`realtime.lod.impostor.bake_impostor`) and set up their draws."""
+        from realtime.impostor_draw import ImpostorDraws
+        from realtime.lod.impostor import bake_impostor
+
+        spec = self.options.lod.impostor
+        atlases = {}
+        for a_index, lods in self.lods.items():
+            if lods.impostor_level is None:
+                continue
+            lo, hi = self.assets[a_index].bbox()
+            centre = 0.5 * (lo + hi)
+            atlases[a_index] = bake_impostor(self, a_index, spec, centre=centre,
+                                             radius=float(np.linalg.norm(hi - centre)))
+        self.impostors = ImpostorDraws(self.ctx, atlases, card=int(spec.card_grid),
+                                       animations={a: self.animations[a] for a in atlases if a in self.animations},
+                                       unshaded=self.options.shading == "unshaded", keep=self._keep)
+        for prog in self.impostors.programs.values():
+            self.use_frame_block(prog)
+
+    def _impostor_draws(self, *, shadow: bool) -> list[tuple]:
+        """``(asset index, instance buffer, dither buffer or None, count)`` of the impostor level this
+        frame: the view's selection, or (``shadow``) the shadow pass's."""
+        out = []
+        for a_index, lods in self.lods.items():
+            k = lods.impostor_level
+            if k is None:
+                continue
+            view, dither, shadow_inst = self._lod_buffers[(a_index, k)]
+            n_view, n_shadow = self._lod_counts[(a_index, k)]
+            out.append((a_index, shadow_inst, None, n_shadow) if shadow else (a_index, view, dither, n_view))
+        return out
+
+    def draw_impostor_depth(self, camera, *, view_proj: bytes, forward) -> None:
+        """The impostors into the depth-first pass (``realtime/pipeline``; linear depth along ``forward``)."""
+        if self.impostors is not None:
+            self.impostors.draw("depth", self._impostor_draws(shadow=False), view_proj=view_proj, time=self.time,
+                                eye=camera.position, uniforms={"u_camera_forward": tuple(float(x) for x in forward)})
 
     def _mesh_ao(self, asset, is_leaf: bool, n_full: int, vertex_map) -> tuple[np.ndarray, np.ndarray]:
         """The full mesh's AO (:meth:`_ao`), restricted to a level's vertices when ``vertex_map`` is given."""
@@ -775,7 +819,9 @@ class SceneRenderer:
     @property
     def drawn_triangles(self) -> int:
         """Triangles of the colour pass's meshes times the instances each draws (the last selection)."""
-        return int(sum(d.mesh.triangle_count * self._count(d, shadow=False) for d in self.meshes))
+        cards = sum(n for *_, n in self._impostor_draws(shadow=False)) if self.impostors is not None else 0
+        return int(sum(d.mesh.triangle_count * self._count(d, shadow=False) for d in self.meshes)
+                   + cards * (self.impostors.card_triangles if self.impostors is not None else 0))
 
     def near_far(self, camera) -> tuple[float, float]:
         return _near_far(self._corners, np.asarray(camera.position, dtype=np.float64))
@@ -788,8 +834,13 @@ class SceneRenderer:
         self.albedo.use(0)
         if self.lods and not self._lod_selected:
             raise CanopyError("levels of detail: call SceneRenderer.select_lod(camera, height_px=...) before the frame")
-        self.shadow.render(self.draw_calls(shadow=True), self.shadow_points(), np.asarray(self.lighting()["sun_dir"]),
-                           alpha_cutoff=self.options.alpha_cutoff)
+        sun = np.asarray(self.lighting()["sun_dir"])
+        extra = []
+        if self.impostors is not None:   # the impostor level's casters: cards facing the sun
+            extra.append(lambda view_proj: self.impostors.draw(
+                "shadow", self._impostor_draws(shadow=True), view_proj=view_proj, time=self.time, view_dir=sun))
+        self.shadow.render(self.draw_calls(shadow=True), self.shadow_points(), sun,
+                           alpha_cutoff=self.options.alpha_cutoff, extra=extra)
 
     def lighting(self) -> dict:
         """The sun and sky terms every pass uses, computed when the scene's sun or sky changed (the
@@ -917,6 +968,15 @@ class SceneRenderer:
             if d.is_leaf:   # the level's contrast correction (lib/lod_dither.glsl; 0 for the full leaves)
                 self._writers[prog.glo].set("u_lod_flatten", self._lod_flatten(d))
             self.vao(prog, k, culled=not lod and count < d.instance_count).render(moderngl.TRIANGLES, instances=count)
+        if self.impostors is not None:
+            w = self.impostors.writers["color"]
+            self.shadow.bind(self.impostors.program("color"), writer=w)
+            if not shadows:
+                w.set("u_shadow_filter", 0)
+            self.impostors.draw("color", self._impostor_draws(shadow=False), view_proj=view_proj, time=self.time,
+                                eye=camera.position, uniforms={
+                                    "u_sky_model": model, "u_sky_radiance": L,
+                                    "u_translucency_enabled": int(bool(options.translucency)), **self.param_uniforms()})
         if self.ground is not None:     # last: it rebinds the bark units and the bark's colour uniforms
             self.ground.draw(self.bark_prog, BARK_UNITS, writer=self._writers[self.bark_prog.glo])
         self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data)

@@ -114,9 +114,11 @@ class ShadowPass:
         self._resources = [self.program, self.depth, self.moments, self.moments_tmp, self.fbo, self.fbo_depth, self.fbo_tmp,
                            self.fbo_blur, self.blur, self.blur_vao]
 
-    def render(self, draws, points: np.ndarray, sun_dir: np.ndarray, *, alpha_cutoff: float) -> None:
+    def render(self, draws, points: np.ndarray, sun_dir: np.ndarray, *, alpha_cutoff: float, extra=()) -> None:
         """``draws``: iterable of ``(vao_for(program), instances, is_leaf)`` callables' results, see
-        :func:`realtime.forward.render_scene`; ``points``: world points bounding every caster."""
+        :func:`realtime.forward.render_scene`; ``points``: world points bounding every caster; ``extra``:
+        callables ``f(light_view_proj_bytes)`` drawing other casters with their own programs into the
+        bound map (the impostors, :mod:`realtime.impostor_draw`)."""
         import moderngl
 
         s = self.settings
@@ -146,6 +148,8 @@ class ShadowPass:
         for make_vao, instances, is_leaf in draws:
             w.set("u_alpha_test", int(is_leaf))
             make_vao(prog).render(moderngl.TRIANGLES, instances=instances)
+        for draw_extra in extra:
+            draw_extra(self._light_bytes)
         if s.filter == "vsm":
             self.blur["u_source"].value = 4
             for src, dst, direction in ((self.moments, self.fbo_tmp, (1.0 / s.size, 0.0)),

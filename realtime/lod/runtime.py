@@ -1,5 +1,6 @@
 """Levels of detail inside the renderer: per tree asset, its level chain (:mod:`.simplify`) and the
-per-frame choice for its instances (:mod:`.select`), as the instanced draws of each level take them.
+per-frame choice for its instances (:mod:`.select`), as the instanced draws of each level take them;
+the far level is an impostor (:mod:`.impostor`).
 
 :class:`LodSettings` is the renderer option (``RenderOptions.lod``). :class:`AssetLods` holds one
 asset's levels and selector; per frame :meth:`AssetLods.frame` gives, for every level, the instance
@@ -14,10 +15,11 @@ Kusternig, A. (2009). Real-Time Rendering of Dynamic Vegetation. Diploma thesis,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from realtime.lod.impostor import ImpostorSpec
 from realtime.lod.select import LodSelector
 from realtime.lod.simplify import DEFAULT_LODS, LodLevel, LodSpec, lod_chain
 from scenes.errors import CanopyError
@@ -32,7 +34,9 @@ class LodSettings:
     ``band``: fractions of a switch size (:mod:`realtime.lod.select`); ``shadow_offset``: how many
     levels coarser the shadow pass draws; ``seed``: the leaf ranks; ``contrast_correction``: pull each
     coarser level's leaf colours towards their mean by its :attr:`LodLevel.contrast` (Cook et al. 2007,
-    section 3.3; ``lib/lod_dither.glsl``)."""
+    section 3.3; ``lib/lod_dither.glsl``); ``impostor``: the far level's :class:`ImpostorSpec`
+    (:mod:`realtime.lod.impostor`), drawn below ``impostor_px`` pixels after the last geometric level,
+    or None for none."""
 
     levels: tuple[LodSpec, ...] = DEFAULT_LODS
     switch_px: tuple[float, ...] = (400.0, 150.0, 50.0)
@@ -41,6 +45,23 @@ class LodSettings:
     shadow_offset: int = 1
     seed: int = 0
     contrast_correction: bool = True
+    impostor: ImpostorSpec | None = ImpostorSpec()
+    impostor_px: float = 24.0
+
+    @property
+    def n_levels(self) -> int:
+        """The geometric levels, plus the impostor when there is one (the last level)."""
+        return len(self.levels) + (self.impostor is not None)
+
+    @property
+    def all_switch_px(self) -> tuple[float, ...]:
+        """The switch sizes of every level, the impostor's (``impostor_px``) last."""
+        return tuple(self.switch_px) + ((float(self.impostor_px),) if self.impostor is not None else ())
+
+    def scaled(self, factor: float) -> "LodSettings":
+        """These settings with every switch size times ``factor`` (a display of another height)."""
+        return replace(self, switch_px=tuple(float(x) * factor for x in self.switch_px),
+                       impostor_px=float(self.impostor_px) * factor)
 
     def validate(self) -> "LodSettings":
         if len(self.levels) < 1 or self.levels[0].keep != 1.0 or self.levels[0].max_branch_level != 3:
@@ -48,9 +69,17 @@ class LodSettings:
         if len(self.switch_px) != len(self.levels) - 1:
             raise CanopyError(f"LodSettings: {len(self.levels)} levels need {len(self.levels) - 1} switch sizes, "
                               f"not {len(self.switch_px)}")
-        if not 0 <= int(self.shadow_offset) < len(self.levels):
-            raise CanopyError(f"LodSettings.shadow_offset {self.shadow_offset}: use 0 to {len(self.levels) - 1}")
-        LodSelector(np.zeros((0, 3)), np.zeros(0), self.switch_px, hysteresis=self.hysteresis, band=self.band)
+        if not 0 <= int(self.shadow_offset) < self.n_levels:
+            raise CanopyError(f"LodSettings.shadow_offset {self.shadow_offset}: use 0 to {self.n_levels - 1}")
+        if self.impostor is not None:
+            if not isinstance(self.impostor, ImpostorSpec):
+                raise CanopyError(f"LodSettings.impostor: a realtime.lod.ImpostorSpec or None, not "
+                                  f"{type(self.impostor).__name__}")
+            self.impostor.validate()
+            if not 0.0 < float(self.impostor_px) < float(self.switch_px[-1] if self.switch_px else np.inf):
+                raise CanopyError(f"LodSettings.impostor_px {self.impostor_px}: a pixel size below the last "
+                                  f"switch size {self.switch_px[-1] if self.switch_px else 'inf'}")
+        LodSelector(np.zeros((0, 3)), np.zeros(0), self.all_switch_px, hysteresis=self.hysteresis, band=self.band)
         return self
 
 
@@ -73,13 +102,21 @@ class AssetLods:
         m = np.asarray(matrices, np.float64)
         centres = m[:, :3, :3] @ centre + m[:, :3, 3]
         radii = radius * np.linalg.norm(m[:, :3, 0], axis=1)
-        self.selector = LodSelector(centres, radii, settings.switch_px, hysteresis=settings.hysteresis,
+        self.selector = LodSelector(centres, radii, settings.all_switch_px, hysteresis=settings.hysteresis,
                                     band=settings.band)
         self.selection = None
+        #: the object-space bounding sphere (the impostor's)
+        self.centre, self.radius = centre, radius
 
     @property
     def n_levels(self) -> int:
-        return len(self.levels)
+        """Geometric levels plus the impostor (:attr:`impostor_level`) when there is one."""
+        return len(self.levels) + (self.settings.impostor is not None)
+
+    @property
+    def impostor_level(self) -> int | None:
+        """The index of the impostor level (the last), or None without one."""
+        return len(self.levels) if self.settings.impostor is not None else None
 
     def frame(self, camera, *, height_px: int, visible: np.ndarray | None = None
               ) -> list[tuple[np.ndarray, np.ndarray]]:

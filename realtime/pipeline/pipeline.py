@@ -300,6 +300,7 @@ class Pipeline:
                 for make_vao, n, is_leaf in r.draw_calls():
                     w.set("u_alpha_test", int(is_leaf))
                     make_vao(self.p_depth).render(moderngl.TRIANGLES, instances=n)
+                r.draw_impostor_depth(cam, view_proj=vp_bytes, forward=forward)
         with T("color"):
             self.fbo_hdr.use()
             ctx.viewport = (0, 0, *size)
