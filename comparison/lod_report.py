@@ -11,7 +11,8 @@ pixel scale (so the tree is as many pixels as the user sees). Three images per l
 * the path-traced reference of the full tree (Mitsuba).
 
 Metrics: relMSE and LDR-FLIP of ``Lk`` against full-detail real time, and of both against the
-reference (so the level's own error reads against the real-time renderer's).
+reference (so the level's own error reads against the real-time renderer's). The last level, the
+impostor (:mod:`realtime.lod.impostor`), is reported apart (``impostor_*``): a card of a few pixels.
 
 **Popping**: a camera path recedes from the tree across every switching distance (geometric steps),
 rendered with levels of detail (selection, hysteresis and dithered cross-fade every frame) and without;
@@ -55,11 +56,24 @@ LOD_STUDIES = {
 #: average 8): FLIP against full detail 0.059 / 0.038 / 0.116 (relMSE 3.1e-3 / 4.0e-4 / 4.7e-4); FLIP
 #: against the reference minus the full detail's -0.031 / +0.0016 / +0.022; popping excess 0.021 (48
 #: frames). Bounds about 1.5 x that.
+#: With the impostor level (the same day, 14:25-14:31 UTC, llvmpipe, load average about 5; the
+#: impostor casts the shadows of L3 and of itself): quick, the impostor at 4.6 pixels: FLIP against full
+#: detail 0.220 (relMSE 4.3e-3), against the reference 0.160 where full detail has 0.107 (excess 0.054);
+#: L1..L3 0.059 / 0.022 / 0.029; popping excess 0.067 (the path now recedes past the impostor's band).
+#: Full, the impostor at 9.1 pixels: FLIP against full detail 0.261 (relMSE 5.3e-3), against the
+#: reference 0.257 where full detail has 0.279 (excess -0.021: at that size the alpha-tested leaves of
+#: the full mesh fall between the samples, the impostor's area coverage does not); L1..L3 0.059 / 0.038 /
+#: 0.127; popping excess 0.023 (347 s). The impostor's bounds are about 1.5 x those (its excess in the
+#: full study: at most 0.01 worse than full detail).
 LOD_THRESHOLDS = {
     "quick": {"max_flip_vs_full": {"max": 0.09}, "max_relmse_vs_full": {"max": 3e-3},
-              "max_flip_vs_reference_excess": {"max": 0.01}, "popping_excess": {"max": 0.085}},
-    "full": {"max_flip_vs_full": {"max": 0.17}, "max_relmse_vs_full": {"max": 5e-3},
-             "max_flip_vs_reference_excess": {"max": 0.035}, "popping_excess": {"max": 0.035}},
+              "max_flip_vs_reference_excess": {"max": 0.01}, "popping_excess": {"max": 0.085},
+              "impostor_flip_vs_full": {"max": 0.33}, "impostor_relmse_vs_full": {"max": 6.5e-3},
+              "impostor_flip_vs_reference_excess": {"max": 0.08}},
+    "full": {"max_flip_vs_full": {"max": 0.19}, "max_relmse_vs_full": {"max": 5e-3},
+             "max_flip_vs_reference_excess": {"max": 0.045}, "popping_excess": {"max": 0.035},
+             "impostor_flip_vs_full": {"max": 0.39}, "impostor_relmse_vs_full": {"max": 8e-3},
+             "impostor_flip_vs_reference_excess": {"max": 0.01}},
     "test": {},
 }
 
@@ -124,7 +138,8 @@ def lod_section(out_dir, *, study: str = "quick", thresholds: dict | None = None
     cfg = LOD_STUDIES[study]
     base = (settings or LodSettings()).validate()
     scale = cfg["display_height"] / 1080.0
-    lod = replace(base, switch_px=tuple(x * scale for x in base.switch_px)).validate()
+    lod = base.scaled(scale).validate()
+    switch = lod.all_switch_px   # the geometric levels' switch sizes, then the impostor's
     scene = get_scene(cfg["tree"])
     textures = texture_set_for(scene.leaf_textures, scene.base_dir)
     asset = scene_assets(scene)[0]
@@ -150,14 +165,14 @@ def lod_section(out_dir, *, study: str = "quick", thresholds: dict | None = None
     out_dir = __import__("pathlib").Path(out_dir) / "lod"
     out_dir.mkdir(parents=True, exist_ok=True)
     level_cams = []
-    for k in range(1, len(lod.levels)):
-        size = lod.switch_px[k - 1] * (1.0 - lod.band) * 0.95
+    for k in range(1, lod.n_levels):
+        size = switch[k - 1] * (1.0 - lod.band) * 0.95
         crop = max(16, int(math.ceil(size * 1.15)))
         level_cams.append((k, size, crop, camera_at(size, crop)))
     # the popping path: receding across every switching distance in geometric steps
     n = int(cfg["path_frames"])
-    s_near, s_far = lod.switch_px[0] * (1.0 + lod.band) * 1.2, lod.switch_px[-1] * (1.0 - lod.band) * 0.8
-    path_crop = max(16, int(math.ceil(lod.switch_px[0] * 0.6)))
+    s_near, s_far = switch[0] * (1.0 + lod.band) * 1.2, switch[-1] * (1.0 - lod.band) * 0.8
+    path_crop = max(16, int(math.ceil(switch[0] * 0.6)))
     path = [camera_at(float(s), path_crop) for s in np.geomspace(s_near, s_far, n)]
     cams = [c for *_, c in level_cams] + path
     # one renderer per side: the level views first, then the path (its first frame is far outside every
@@ -173,7 +188,7 @@ def lod_section(out_dir, *, study: str = "quick", thresholds: dict | None = None
         m_lod_full = compare_images(full[j], with_lod[j])["metrics"]
         m_lod_ref = compare_images(ref, with_lod[j])["metrics"]
         m_full_ref = compare_images(ref, full[j])["metrics"]
-        rows.append({"level": k, "size_px": size, "crop_px": crop,
+        rows.append({"level": k, "impostor": k == len(lod.levels), "size_px": size, "crop_px": crop,
                      "distance_m": float(np.linalg.norm(np.subtract(cam.position, centre))),
                      "relmse_vs_full": m_lod_full["relmse"], "flip_vs_full": m_lod_full["flip_ldr"],
                      "relmse_vs_reference": m_lod_ref["relmse"], "flip_vs_reference": m_lod_ref["flip_ldr"],
@@ -183,20 +198,37 @@ def lod_section(out_dir, *, study: str = "quick", thresholds: dict | None = None
     frames_lod, frames_full = with_lod[len(level_cams):], full[len(level_cams):]
     exposure = None
     steps_lod, steps_full = [], []
+
+    def step_flip(a, b):
+        """LDR-FLIP between consecutive frames at the path's exposure; a tree too small to cover any
+        pixel leaves a black frame (below the horizon, without the ground), which FLIP cannot take as
+        its reference: the other frame is then the reference, and two black frames differ by 0."""
+        nonlocal exposure
+        if float(a[..., :3].max()) <= 0.0:
+            if float(b[..., :3].max()) <= 0.0:
+                return 0.0
+            a, b = b, a
+        m = compare_images(a, b, scale=exposure)
+        exposure = m["scale"] if exposure is None else exposure
+        return m["metrics"]["flip_ldr"]
+
     for a, b, c, d in zip(frames_lod, frames_lod[1:], frames_full, frames_full[1:]):
-        mf = compare_images(c, d, scale=exposure)
-        exposure = mf["scale"] if exposure is None else exposure
-        steps_full.append(mf["metrics"]["flip_ldr"])
-        steps_lod.append(compare_images(a, b, scale=exposure)["metrics"]["flip_ldr"])
+        steps_full.append(step_flip(c, d))
+        steps_lod.append(step_flip(a, b))
     excess = [a - b for a, b in zip(steps_lod, steps_full)]
     popping = {"frames": n, "max_step_flip_lod": float(max(steps_lod)), "max_step_flip_full": float(max(steps_full)),
                "max_step_excess": float(max(excess)), "step_flip_lod": [float(x) for x in steps_lod],
                "step_flip_full": [float(x) for x in steps_full]}
-    metrics = {"max_flip_vs_full": max(r["flip_vs_full"] for r in rows),
-               "max_relmse_vs_full": max(r["relmse_vs_full"] for r in rows),
-               "max_flip_vs_reference": max(r["flip_vs_reference"] for r in rows),
-               "max_flip_vs_reference_excess": max(r["flip_vs_reference"] - r["full_flip_vs_reference"] for r in rows),
+    geometric = [r for r in rows if not r["impostor"]]
+    metrics = {"max_flip_vs_full": max(r["flip_vs_full"] for r in geometric),
+               "max_relmse_vs_full": max(r["relmse_vs_full"] for r in geometric),
+               "max_flip_vs_reference": max(r["flip_vs_reference"] for r in geometric),
+               "max_flip_vs_reference_excess": max(r["flip_vs_reference"] - r["full_flip_vs_reference"] for r in geometric),
                "popping_excess": popping["max_step_excess"]}
+    for r in rows:
+        if r["impostor"]:   # the far level, apart: a card of a few pixels against meshes of a few pixels
+            metrics.update(impostor_flip_vs_full=r["flip_vs_full"], impostor_relmse_vs_full=r["relmse_vs_full"],
+                           impostor_flip_vs_reference_excess=r["flip_vs_reference"] - r["full_flip_vs_reference"])
     thresholds = thresholds or {}
     failures = []
     for name, bound in thresholds.items():
@@ -206,6 +238,6 @@ def lod_section(out_dir, *, study: str = "quick", thresholds: dict | None = None
         elif "max" in bound and not v <= bound["max"]:
             failures.append(f"lod {name} = {v:.4g} (needs <= {bound['max']})")
     return {"study": study, "tree": cfg["tree"], "display_height": cfg["display_height"],
-            "switch_px": list(lod.switch_px), "levels": rows, "popping": popping, "metrics": metrics,
+            "switch_px": list(switch), "levels": rows, "popping": popping, "metrics": metrics,
             "thresholds": thresholds, "passed": not failures, "failures": failures,
             "seconds": time.perf_counter() - t0}

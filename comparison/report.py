@@ -160,7 +160,7 @@ relative error below the baseline's. Failures: {e('; '.join(aop['failures']) or 
     lod = data.get("lod")
     if lod:
         status = "<span class=pass>pass</span>" if lod["passed"] else "<span class=fail>FAIL</span>"
-        rows = "".join(f"<tr><td>L{r['level']}</td><td class=num>{r['size_px']:.1f}</td><td class=num>{r['distance_m']:.1f}</td>"
+        rows = "".join(f"<tr><td>L{r['level']}{' (impostor)' if r.get('impostor') else ''}</td><td class=num>{r['size_px']:.1f}</td><td class=num>{r['distance_m']:.1f}</td>"
                        f"<td class=num>{format_value(r['relmse_vs_full'])}</td><td class=num>{format_value(r['flip_vs_full'])}</td>"
                        f"<td class=num>{format_value(r['flip_vs_reference'])}</td><td class=num>{format_value(r['full_flip_vs_reference'])}</td></tr>"
                        for r in lod["levels"])

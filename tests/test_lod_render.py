@@ -10,8 +10,8 @@ from realtime.lod import LodSettings
 from scenes.catalogue import grove
 from scenes.scene import Camera
 
-FULL = LodSettings(switch_px=(1.0, 0.5, 0.2), shadow_offset=0)   # every tree larger than a pixel: L0
-COARSEST = LodSettings(switch_px=(1e6, 5e5, 2e5))        # every tree smaller: L3
+FULL = LodSettings(switch_px=(1.0, 0.5, 0.2), shadow_offset=0, impostor=None)   # every tree larger than a pixel: L0
+COARSEST = LodSettings(switch_px=(1e6, 5e5, 2e5), impostor=None)        # every tree smaller: L3 (no impostor)
 
 
 def _scene():
@@ -63,7 +63,7 @@ def test_contrast_correction_lowers_the_leaf_colour_spread():
     sc = _scene()
     imgs = {}
     for cc in (True, False):
-        lod = LodSettings(switch_px=(1e6, 5e5, 2e5), contrast_correction=cc)
+        lod = LodSettings(switch_px=(1e6, 5e5, 2e5), contrast_correction=cc, impostor=None)
         imgs[cc] = render_scene(sc, options=RenderOptions(supersample=1, ao=False, ground=False, lod=lod, draw_branches=False))
     spread = {}
     for cc, img in imgs.items():

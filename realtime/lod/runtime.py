@@ -71,6 +71,7 @@ class LodSettings:
                               f"not {len(self.switch_px)}")
         if not 0 <= int(self.shadow_offset) < self.n_levels:
             raise CanopyError(f"LodSettings.shadow_offset {self.shadow_offset}: use 0 to {self.n_levels - 1}")
+        LodSelector(np.zeros((0, 3)), np.zeros(0), self.switch_px, hysteresis=self.hysteresis, band=self.band)
         if self.impostor is not None:
             if not isinstance(self.impostor, ImpostorSpec):
                 raise CanopyError(f"LodSettings.impostor: a realtime.lod.ImpostorSpec or None, not "
