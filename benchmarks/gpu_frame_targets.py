@@ -12,8 +12,9 @@ five with ``errors``, since the device returns at most 8 files from its output f
 1. ``environment``: GL vendor/renderer/version, Python and package versions.
 2. ``targets``: the issue's three target configurations with full shading,
    animation, shadows and every post pass: one tree-dense at 1024x768 (the thesis reference), 100
-   trees at 1920x1080, 1,000 trees with LOD at 1920x1080 (a grove: the forest scenes of the
-   ground-and-forest issue were not there when this was written; a walker's camera) as throughput,
+   trees at 1920x1080, 1,000 trees with LOD at 1920x1080 (``forest-1000``, the catalogue's forest of
+   tree-dense-ci and tree-sparse-ci on its ground, levels of detail down to impostors; a walker's
+   camera at the forest's edge) as throughput,
    latency, CPU time of ``Pipeline.render`` and GPU timer queries per pass, each with its floor
    (``realtime.bench``); then, if time is left, the 1,000 trees without LOD.
 3. ``profile-1-tree.txt``, ``profile-1000-trees.txt`` (files of their own): cProfile of ``Pipeline.render`` (frames in
@@ -118,11 +119,11 @@ def target_configs(smoke: bool, animated: bool):
                             shadow_size=1024),
                 BenchConfig("targets", "100 trees", trees=4, width=128, height=72, animated=animated, shadow_size=1024),
                 BenchConfig("targets", "1,000 trees with LOD", trees=9, width=128, height=72, animated=animated,
-                            lod=True, camera="ground", shadow_size=1024)]
+                            lod=True, camera="ground", shadow_size=1024, scene="forest-9")]
     return [BenchConfig("targets", "thesis reference (1 tree)", animated=animated),
             BenchConfig("targets", "100 trees", trees=100, width=1920, height=1080, animated=animated),
             BenchConfig("targets", "1,000 trees with LOD", trees=1000, width=1920, height=1080, animated=animated,
-                        lod=True, camera="ground")]
+                        lod=True, camera="ground", scene="forest-1000")]
 
 
 def table(results: list[dict]) -> str:
@@ -181,15 +182,20 @@ def run_targets(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, 
 
 
 def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[int, int], lod: bool, renders: int,
-                   animated: bool) -> None:
+                   animated: bool, scene_name: str = "") -> None:
     from realtime.bench import BenchConfig, bench_camera, bench_render_options, bench_scene
     from realtime.context import get_context
     from realtime.pipeline import Pipeline, PipelineSettings
 
     cfg = BenchConfig("profile", name, trees=trees, width=size[0], height=size[1], animated=animated, lod=lod,
-                      camera="ground" if trees > 1 else "far")
+                      camera="ground" if trees > 1 else "far", scene=scene_name)
     ctx = get_context()
-    scene = bench_scene(tree, trees)
+    if scene_name:
+        from scenes.catalogue import get_scene
+
+        scene = get_scene(scene_name)
+    else:
+        scene = bench_scene(tree, trees)
     log(f"profile: {name} ({trees} trees, {size[0]}x{size[1]}, {renders} renders)")
     pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(),
                     render_options=bench_render_options(cfg, None), timers=False, ctx=ctx)
@@ -329,7 +335,8 @@ def main(argv=None) -> int:
                                                         renders=4 if smoke else 200, animated=animated)),
               ("profile-1000-trees", lambda: profile_render(out, "1000-trees", tree=tree, trees=9 if smoke else 1000,
                                                             size=(128, 72) if smoke else (1920, 1080), lod=True,
-                                                            renders=4 if smoke else 40, animated=animated)),
+                                                            renders=4 if smoke else 40, animated=animated,
+                                                            scene_name="forest-9" if smoke else "forest-1000")),
               ("feedback", lambda: run_feedback(out, tree=tree, frames=4 if smoke else 60, warmup=1 if smoke else 10)),
               ("animation-modes", lambda: run_animation_modes(out, tree=tree, smoke=smoke, frames=2 if smoke else 40,
                                                               warmup=1 if smoke else 8, budget_s=args.budget_s))]

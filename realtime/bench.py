@@ -79,6 +79,7 @@ class BenchConfig:
     camera_t: float = 0.0  # 0 = far .. 1 = inside, along the path of Fig. 6.10
     lod: bool = False    # levels of detail (realtime.lod) in the renderer
     feedback_buffers: int = 1   # 2: ping-pong transform-feedback outputs (RenderOptions.feedback_buffers)
+    scene: str = ""      # a catalogue scene by name (e.g. "forest-1000"); "" = the tree alone or in a grove of `trees`
 
 
 @dataclass
@@ -320,6 +321,12 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
             progress(k, len(configs), cfg)
         if scene_for is not None:
             scene = scene_for(cfg)
+        elif cfg.scene:
+            from scenes.catalogue import get_scene
+
+            if cfg.scene not in scenes:
+                scenes[cfg.scene] = get_scene(cfg.scene)
+            scene = scenes[cfg.scene]
         else:
             if cfg.trees not in scenes:
                 scenes[cfg.trees] = bench_scene(tree, cfg.trees)
