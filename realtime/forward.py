@@ -364,7 +364,8 @@ class SceneRenderer:
         self.animations: dict[int, object] = {}
         #: per asset index with levels of detail: its realtime.lod.AssetLods
         self.lods: dict[int, object] = {}
-        self._lod_buffers: dict[tuple[int, int], tuple] = {}   # (asset, level) -> (view, dither, shadow) buffers
+        # (asset, level) -> (view, view dither, shadow, shadow dither) buffers
+        self._lod_buffers: dict[tuple[int, int], tuple] = {}
         self._lod_counts: dict[tuple[int, int], tuple[int, int]] = {}   # (asset, level) -> (view, shadow) instances
         self._lod_selected = False
         self._parity = 0   # which feedback buffer of a ping-pong pair the current frame uses
@@ -392,7 +393,8 @@ class SceneRenderer:
                 for k in range(lods.n_levels):
                     self._lod_buffers[(a_index, k)] = (self._keep(ctx.buffer(reserve=n * 64)),
                                                        self._keep(ctx.buffer(reserve=n * 4)),
-                                                       self._keep(ctx.buffer(reserve=n * 64)))
+                                                       self._keep(ctx.buffer(reserve=n * 64)),
+                                                       self._keep(ctx.buffer(reserve=n * 4)))
                     self._lod_counts[(a_index, k)] = (0, 0)
             full = {False: asset.branches, True: asset.leaves}
             for level, branches, leaves, b_map, l_map in levels:
@@ -468,9 +470,9 @@ class SceneRenderer:
             k = lods.impostor_level
             if k is None:
                 continue
-            view, dither, shadow_inst = self._lod_buffers[(a_index, k)]
+            view, dither, shadow_inst, shadow_dither = self._lod_buffers[(a_index, k)]
             n_view, n_shadow = self._lod_counts[(a_index, k)]
-            out.append((a_index, shadow_inst, None, n_shadow) if shadow else (a_index, view, dither, n_view))
+            out.append((a_index, shadow_inst, shadow_dither, n_shadow) if shadow else (a_index, view, dither, n_view))
         return out
 
     def draw_impostor_depth(self, camera, *, view_proj: bytes, forward) -> None:
@@ -689,10 +691,9 @@ class SceneRenderer:
             inst = self.visible_buffers[d.asset_index] if culled and not lod else d.instances
             extra = []
             if lod:
-                view, dither, shadow_inst = self._lod_buffers[(d.asset_index, d.level)]
+                view, dither, shadow_inst, shadow_dither = self._lod_buffers[(d.asset_index, d.level)]
                 inst = shadow_inst if shadow else view
-                if not shadow:
-                    extra = [(dither, "1f/i", "in_lod_dither")]
+                extra = [(shadow_dither if shadow else dither, "1f/i", "in_lod_dither")]
             content = [(d.vbo, *vertex_format()), (inst, "16f/i", "in_model"), *extra]
             if k in self.tangent_buffers and k not in self.animated:
                 content.append((self.tangent_buffers[k], "4f", "in_tangent"))
@@ -805,14 +806,16 @@ class SceneRenderer:
             visible = self._visible(a_index, vp) if vp is not None else None
             mats = self._instances_f32[a_index]
             for k, (idx, dither) in enumerate(lods.frame(camera, height_px=height_px, visible=visible)):
-                view, dither_buf, _ = self._lod_buffers[(a_index, k)]
+                view, dither_buf, _, _ = self._lod_buffers[(a_index, k)]
                 if len(idx):
                     view.write(mats[idx].tobytes())
                     dither_buf.write(dither.tobytes())
                 self._lod_counts[(a_index, k)] = (len(idx), 0)
-            for k, idx in enumerate(lods.shadow()):
+            for k, (idx, dither) in enumerate(lods.shadow()):
+                _, _, shadow_buf, shadow_dither = self._lod_buffers[(a_index, k)]
                 if len(idx):
-                    self._lod_buffers[(a_index, k)][2].write(mats[idx].tobytes())
+                    shadow_buf.write(mats[idx].tobytes())
+                    shadow_dither.write(dither.tobytes())
                 self._lod_counts[(a_index, k)] = (self._lod_counts[(a_index, k)][0], len(idx))
         self._lod_selected = True
 

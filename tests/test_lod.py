@@ -187,7 +187,18 @@ def test_asset_lods_dither_masks_are_complementary():
     np.testing.assert_array_equal(drawn, 1.0)      # every pixel of every instance drawn by exactly one level
     assert any(np.any(d != 0) for _, d in per_level)   # some instance is inside a fade band
     shadow = lods.shadow()
-    assert sum(len(s) for s in shadow) == n and len(shadow[0]) == 0   # the shadow pass is one level coarser
+    assert len(shadow[0][0]) == 0                       # the shadow pass is one level coarser ...
+    drawn = np.zeros((n, len(xy)))
+    for idx, dither in shadow:
+        for i, d in zip(idx, dither):
+            drawn[i] += ~_dithered_out(float(d), xy)
+    np.testing.assert_array_equal(drawn, 1.0)           # ... and cross-faded too: complementary masks
+    assert any(np.any(d != 0) for _, d in shadow)
+    sel = lods.selection
+    coarse = np.minimum(sel.fine + 1, lods.n_levels - 1)
+    for k, (idx, dither) in enumerate(shadow):          # whole casters sit at their view level + 1
+        whole = idx[dither == 0]
+        np.testing.assert_array_equal(coarse[whole], k)
     assert [lvl.triangles for lvl in lods.levels] == sorted((lvl.triangles for lvl in lods.levels), reverse=True)
 
 

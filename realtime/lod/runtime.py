@@ -5,8 +5,8 @@ the far level is an impostor (:mod:`.impostor`).
 :class:`LodSettings` is the renderer option (``RenderOptions.lod``). :class:`AssetLods` holds one
 asset's levels and selector; per frame :meth:`AssetLods.frame` gives, for every level, the instance
 indices to draw and each one's dither value (``lib/lod_dither.glsl``: 0 drawn whole, ``+t`` the finer
-level fading out, ``-t`` the coarser one fading in), and :meth:`AssetLods.shadow` the instances each
-level draws in the shadow pass (``shadow_offset`` levels coarser than the colour pass's, no fade).
+level fading out, ``-t`` the coarser one fading in), and :meth:`AssetLods.shadow` the same for the
+shadow pass (``shadow_offset`` levels coarser than the colour pass's, with the same cross-fade).
 
 References
 ----------
@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from realtime.lod.impostor import ImpostorSpec
-from realtime.lod.select import LodSelector
+from realtime.lod.select import LodSelection, LodSelector
 from realtime.lod.simplify import DEFAULT_LODS, LodLevel, LodSpec, lod_chain
 from scenes.errors import CanopyError
 
@@ -124,23 +124,33 @@ class AssetLods:
         """Per level: (instance indices, dither values) of the colour and depth passes this frame;
         ``visible``: indices that survived frustum culling (None: all)."""
         self.selection = sel = self.selector.update(camera, height_px=height_px)
-        out = []
-        keep = None
-        if visible is not None:
-            keep = np.zeros(len(sel.levels), bool)
-            keep[np.asarray(visible, np.int64)] = True
-        for k, (idx, cov) in enumerate(sel.draws(self.n_levels)):
-            own = sel.fine[idx] == k            # this level is the instance's finer one: it fades out
-            dither = np.where(cov >= 1.0, 0.0, np.where(own, 1.0 - cov, -cov))
-            if keep is not None:
-                m = keep[idx]
-                idx, dither = idx[m], dither[m]
-            out.append((idx, dither.astype(np.float32)))
-        return out
+        out = _dithered_draws(sel, self.n_levels)
+        if visible is None:
+            return out
+        keep = np.zeros(len(sel.levels), bool)
+        keep[np.asarray(visible, np.int64)] = True
+        return [(idx[keep[idx]], dither[keep[idx]]) for idx, dither in out]
 
-    def shadow(self) -> list[np.ndarray]:
-        """Per level: the instances whose shadow casters it draws (after :meth:`frame`)."""
+    def shadow(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per level: (instance indices, dither values) of the shadow pass (after :meth:`frame`): every
+        instance ``shadow_offset`` levels coarser than it is drawn, with the same cross-fade as the
+        view (dithered in shadow-map texels, so the filtered shadow fades too instead of popping when a
+        caster changes level); at the coarsest level nothing is left to fade to."""
         if self.selection is None:
             raise CanopyError("AssetLods.shadow: call frame() first")
-        lv = self.selection.shadow_levels(self.settings.shadow_offset, self.n_levels)
-        return [np.flatnonzero(lv == k) for k in range(self.n_levels)]
+        sel, last = self.selection, self.n_levels - 1
+        fine = np.minimum(sel.fine + int(self.settings.shadow_offset), last)
+        fade = np.where(fine >= last, 0.0, sel.fade)
+        return _dithered_draws(LodSelection(sel.shadow_levels(self.settings.shadow_offset, self.n_levels),
+                                            fine.astype(np.int32), fade), self.n_levels)
+
+
+def _dithered_draws(sel: LodSelection, n_levels: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per level: the instances it draws and their ``lib/lod_dither.glsl`` values (0: whole; ``+t``:
+    the finer level fading out; ``-t``: the coarser one fading in)."""
+    out = []
+    for k, (idx, cov) in enumerate(sel.draws(n_levels)):
+        own = sel.fine[idx] == k
+        dither = np.where(cov >= 1.0, 0.0, np.where(own, 1.0 - cov, -cov))
+        out.append((idx, dither.astype(np.float32)))
+    return out
