@@ -365,7 +365,8 @@ class SceneRenderer:
         self.animations: dict[int, object] = {}
         #: per asset index with levels of detail: its realtime.lod.AssetLods
         self.lods: dict[int, object] = {}
-        self._lod_buffers: dict[tuple[int, int], tuple] = {}   # (asset, level) -> (view, dither, shadow) buffers
+        # (asset, level) -> (view, view dither, shadow, shadow dither) buffers
+        self._lod_buffers: dict[tuple[int, int], tuple] = {}
         self._lod_counts: dict[tuple[int, int], tuple[int, int]] = {}   # (asset, level) -> (view, shadow) instances
         self._lod_selected = False
         self._parity = 0   # which feedback buffer of a ping-pong pair the current frame uses
@@ -393,7 +394,8 @@ class SceneRenderer:
                 for k in range(lods.n_levels):
                     self._lod_buffers[(a_index, k)] = (self._keep(ctx.buffer(reserve=n * 64)),
                                                        self._keep(ctx.buffer(reserve=n * 4)),
-                                                       self._keep(ctx.buffer(reserve=n * 64)))
+                                                       self._keep(ctx.buffer(reserve=n * 64)),
+                                                       self._keep(ctx.buffer(reserve=n * 4)))
                     self._lod_counts[(a_index, k)] = (0, 0)
             full = {False: asset.branches, True: asset.leaves}
             for level, branches, leaves, b_map, l_map in levels:
@@ -402,6 +404,10 @@ class SceneRenderer:
                     if mesh.triangle_count == 0 or not on:
                         continue
                     self._add_mesh(a_index, asset, mesh, is_leaf, level, vmap, full[is_leaf], inst)
+        #: the far level's impostors (realtime.impostor_draw.ImpostorDraws), or None
+        self.impostors = None
+        if any(lods.impostor_level is not None for lods in self.lods.values()):
+            self._setup_impostors()
 
     def _add_mesh(self, a_index: int, asset, mesh, is_leaf: bool, level: int, vertex_map, full_mesh, inst) -> None:
         """Upload one mesh (a level of ``asset``'s branches or leaves; ``vertex_map``: its vertices in
@@ -435,6 +441,46 @@ class SceneRenderer:
             spare = self._keep(ctx.buffer(reserve=mesh.vertex_count * 10 * 4)) \
                 if int(options.feedback_buffers) == 2 and not self.per_pass else None
             self.animated[len(self.meshes) - 1] = AnimatedMesh(anim, attrs, out, mesh.vertex_count, spare)
+
+    def _setup_impostors(self) -> None:
+        """Bake every level-of-detail asset's impostor with this renderer's own full-detail meshes,
+        maps and AO (:func:`realtime.lod.impostor.bake_impostor`) and set up their draws."""
+        from realtime.impostor_draw import ImpostorDraws
+        from realtime.lod.impostor import bake_impostor
+
+        spec = self.options.lod.impostor
+        atlases = {}
+        for a_index, lods in self.lods.items():
+            if lods.impostor_level is None:
+                continue
+            lo, hi = self.assets[a_index].bbox()
+            centre = 0.5 * (lo + hi)
+            atlases[a_index] = bake_impostor(self, a_index, spec, centre=centre,
+                                             radius=float(np.linalg.norm(hi - centre)))
+        self.impostors = ImpostorDraws(self.ctx, atlases, card=int(spec.card_grid),
+                                       animations={a: self.animations[a] for a in atlases if a in self.animations},
+                                       unshaded=self.options.shading == "unshaded", keep=self._keep)
+        for prog in self.impostors.programs.values():
+            self.use_frame_block(prog)
+
+    def _impostor_draws(self, *, shadow: bool) -> list[tuple]:
+        """``(asset index, instance buffer, dither buffer or None, count)`` of the impostor level this
+        frame: the view's selection, or (``shadow``) the shadow pass's."""
+        out = []
+        for a_index, lods in self.lods.items():
+            k = lods.impostor_level
+            if k is None:
+                continue
+            view, dither, shadow_inst, shadow_dither = self._lod_buffers[(a_index, k)]
+            n_view, n_shadow = self._lod_counts[(a_index, k)]
+            out.append((a_index, shadow_inst, shadow_dither, n_shadow) if shadow else (a_index, view, dither, n_view))
+        return out
+
+    def draw_impostor_depth(self, camera, *, view_proj: bytes, forward) -> None:
+        """The impostors into the depth-first pass (``realtime/pipeline``; linear depth along ``forward``)."""
+        if self.impostors is not None:
+            self.impostors.draw("depth", self._impostor_draws(shadow=False), view_proj=view_proj, time=self.time,
+                                eye=camera.position, uniforms={"u_camera_forward": tuple(float(x) for x in forward)})
 
     def _mesh_ao(self, asset, is_leaf: bool, n_full: int, vertex_map) -> tuple[np.ndarray, np.ndarray]:
         """The full mesh's AO (:meth:`_ao`), restricted to a level's vertices when ``vertex_map`` is given."""
@@ -650,10 +696,9 @@ class SceneRenderer:
             inst = self.visible_buffers[d.asset_index] if culled and not lod else d.instances
             extra = []
             if lod:
-                view, dither, shadow_inst = self._lod_buffers[(d.asset_index, d.level)]
+                view, dither, shadow_inst, shadow_dither = self._lod_buffers[(d.asset_index, d.level)]
                 inst = shadow_inst if shadow else view
-                if not shadow:
-                    extra = [(dither, "1f/i", "in_lod_dither")]
+                extra = [(shadow_dither if shadow else dither, "1f/i", "in_lod_dither")]
             content = [(d.vbo, *vertex_format()), (inst, "16f/i", "in_model"), *extra]
             if k in self.tangent_buffers and k not in self.animated:
                 content.append((self.tangent_buffers[k], "4f", "in_tangent"))
@@ -767,21 +812,25 @@ class SceneRenderer:
             visible = self._visible(a_index, vp) if vp is not None else None
             mats = self._instances_f32[a_index]
             for k, (idx, dither) in enumerate(lods.frame(camera, height_px=height_px, visible=visible)):
-                view, dither_buf, _ = self._lod_buffers[(a_index, k)]
+                view, dither_buf, _, _ = self._lod_buffers[(a_index, k)]
                 if len(idx):
                     view.write(mats[idx].tobytes())
                     dither_buf.write(dither.tobytes())
                 self._lod_counts[(a_index, k)] = (len(idx), 0)
-            for k, idx in enumerate(lods.shadow()):
+            for k, (idx, dither) in enumerate(lods.shadow()):
+                _, _, shadow_buf, shadow_dither = self._lod_buffers[(a_index, k)]
                 if len(idx):
-                    self._lod_buffers[(a_index, k)][2].write(mats[idx].tobytes())
+                    shadow_buf.write(mats[idx].tobytes())
+                    shadow_dither.write(dither.tobytes())
                 self._lod_counts[(a_index, k)] = (self._lod_counts[(a_index, k)][0], len(idx))
         self._lod_selected = True
 
     @property
     def drawn_triangles(self) -> int:
         """Triangles of the colour pass's meshes times the instances each draws (the last selection)."""
-        return int(sum(d.mesh.triangle_count * self._count(d, shadow=False) for d in self.meshes))
+        cards = sum(n for *_, n in self._impostor_draws(shadow=False)) if self.impostors is not None else 0
+        return int(sum(d.mesh.triangle_count * self._count(d, shadow=False) for d in self.meshes)
+                   + cards * (self.impostors.card_triangles if self.impostors is not None else 0))
 
     def near_far(self, camera) -> tuple[float, float]:
         return _near_far(self._corners, np.asarray(camera.position, dtype=np.float64))
@@ -794,10 +843,15 @@ class SceneRenderer:
         self.albedo.use(0)
         if self.lods and not self._lod_selected:
             raise CanopyError("levels of detail: call SceneRenderer.select_lod(camera, height_px=...) before the frame")
+        sun = np.asarray(self.lighting()["sun_dir"])
+        extra = []
+        if self.impostors is not None:   # the impostor level's casters: cards facing the sun
+            extra.append(lambda view_proj: self.impostors.draw(
+                "shadow", self._impostor_draws(shadow=True), view_proj=view_proj, time=self.time, view_dir=sun))
         cam = self.shadow_camera   # cascades: fitted to the frame's camera and clip planes (begin_frame)
         near, far = self.view_projection(cam)[1:] if cam is not None else (None, None)
-        self.shadow.render(self.draw_calls(shadow=True), self.shadow_points(), np.asarray(self.lighting()["sun_dir"]),
-                           alpha_cutoff=self.options.alpha_cutoff, camera=cam, near=near, far=far)
+        self.shadow.render(self.draw_calls(shadow=True), self.shadow_points(), sun,
+                           alpha_cutoff=self.options.alpha_cutoff, extra=extra, camera=cam, near=near, far=far)
 
     def lighting(self) -> dict:
         """The sun and sky terms every pass uses, computed when the scene's sun or sky changed (the
@@ -925,6 +979,15 @@ class SceneRenderer:
             if d.is_leaf:   # the level's contrast correction (lib/lod_dither.glsl; 0 for the full leaves)
                 self._writers[prog.glo].set("u_lod_flatten", self._lod_flatten(d))
             self.vao(prog, k, culled=not lod and count < d.instance_count).render(moderngl.TRIANGLES, instances=count)
+        if self.impostors is not None:
+            w = self.impostors.writers["color"]
+            self.shadow.bind(self.impostors.program("color"), writer=w)
+            if not shadows:
+                w.set("u_shadow_filter", 0)
+            self.impostors.draw("color", self._impostor_draws(shadow=False), view_proj=view_proj, time=self.time,
+                                eye=camera.position, uniforms={
+                                    "u_sky_model": model, "u_sky_radiance": L,
+                                    "u_translucency_enabled": int(bool(options.translucency)), **self.param_uniforms()})
         if self.ground is not None:     # last: it rebinds the bark units and the bark's colour uniforms
             self.ground.draw(self.bark_prog, BARK_UNITS, writer=self._writers[self.bark_prog.glo])
         self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data)

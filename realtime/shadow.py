@@ -461,12 +461,15 @@ class ShadowPass:
                 "u_cascade_params": params.tobytes(),
                 "u_cascade_depth_plane": (float(fwd[0]), float(fwd[1]), float(fwd[2]), float(-fwd @ eye))}
 
-    def render(self, draws, points: np.ndarray, sun_dir: np.ndarray, *, alpha_cutoff: float, camera=None,
-               near: float | None = None, far: float | None = None) -> None:
+    def render(self, draws, points: np.ndarray, sun_dir: np.ndarray, *, alpha_cutoff: float, extra=(),
+               camera=None, near: float | None = None, far: float | None = None) -> None:
         """``draws``: iterable of ``(vao_for(program), instances, is_leaf)`` callables' results, see
         :func:`realtime.forward.render_scene`; ``points``: world points bounding every caster (and where
-        their shadows fall). With cascades, ``camera`` and its clip planes ``near``, ``far`` (metres):
-        the frame's view the cascades are fitted to; every draw is drawn once per cascade."""
+        their shadows fall); ``extra``: callables ``f(light_view_proj_bytes)`` drawing other casters
+        with their own programs into the bound map (the impostors, :mod:`realtime.impostor_draw`). With
+        cascades, ``camera`` and its clip planes ``near``, ``far`` (metres): the frame's view the
+        cascades are fitted to; every draw (and every ``extra``) is drawn once per cascade, into its
+        tile's viewport, with that cascade's matrix."""
         import moderngl
 
         s = self.settings
@@ -494,15 +497,20 @@ class ShadowPass:
             for make_vao, instances, is_leaf in draws:
                 w.set("u_alpha_test", int(is_leaf))
                 make_vao(prog).render(moderngl.TRIANGLES, instances=instances)
+            for draw_extra in extra:
+                draw_extra(self._light_bytes)
         else:
             self.ctx.viewport = (0, 0, *self.atlas)
             target.clear(1.0, 1.0, 0.0, 0.0, depth=1.0)
             for c, viewport in zip(self.cascades, self.viewports):
                 self.ctx.viewport = viewport
-                w.write("u_view_proj", c.view_proj.T.astype(np.float32).tobytes())
+                light = c.view_proj.T.astype(np.float32).tobytes()
+                w.write("u_view_proj", light)
                 for make_vao, instances, is_leaf in draws:
                     w.set("u_alpha_test", int(is_leaf))
                     make_vao(prog).render(moderngl.TRIANGLES, instances=instances)
+                for draw_extra in extra:
+                    draw_extra(light)
         if vsm:
             self.blur["u_source"].value = 4
             self.ctx.viewport = (0, 0, *self.atlas)
