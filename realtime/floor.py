@@ -114,10 +114,11 @@ class FloorFrame:
         self.fbo_shadow.clear(depth=1.0)
         self.geo["u_view_proj"].write(shadow_proj_bytes)
         r = self.pipe.renderer
-        for viewport in self.shadow_viewports:
+        cascaded = len(self.shadow_viewports) > 1
+        for c, viewport in enumerate(self.shadow_viewports):
             ctx.viewport = viewport
-            for vao, k in self.vaos[True]:
-                n = r.instances(k, shadow=True)[1]
+            for vao, k in self.vaos[True]:   # each cascade's casters as the renderer culled them
+                n = r.instances(k, shadow=True, cascade=c if cascaded else None)[1]
                 if n:
                     vao.render(mgl.TRIANGLES, instances=n)
         self.fbo_main.use()

@@ -369,6 +369,9 @@ class SceneRenderer:
         self._lod_buffers: dict[tuple[int, int], tuple] = {}
         self._lod_counts: dict[tuple[int, int], tuple[int, int]] = {}   # (asset, level) -> (view, shadow) instances
         self._lod_selected = False
+        self._shadow_selection: dict[tuple[int, int], tuple] = {}   # (asset, level) -> this frame's shadow casters
+        self._shadow_culled = False   # the shadow buffers hold one cascade's casters, not the frame's
+        self._cascade_counts: list[dict] = []   # per cascade of the last shadow pass: (asset, level) -> casters
         self._parity = 0   # which feedback buffer of a ping-pong pair the current frame uses
         self._instances_f32: list[np.ndarray] = []   # per asset: (N, 4, 4) float32 column-major instance matrices
         for a_index, asset in enumerate(self.assets):
@@ -759,13 +762,16 @@ class SceneRenderer:
         c = self._lod_counts.get((d.asset_index, d.level))
         return d.instance_count if c is None else c[1 if shadow else 0]
 
-    def instances(self, k: int, *, shadow: bool = False) -> tuple[object, int]:
+    def instances(self, k: int, *, shadow: bool = False, cascade: int | None = None) -> tuple[object, int]:
         """Mesh ``k``'s instance-matrix buffer and instance count for this frame: all instances, or a
         level of detail's selection for the view or (``shadow``) the shadow pass (no frustum culling
-        of trees without levels)."""
+        of trees without levels); with ``cascade``, the count that cascade of the last shadow pass drew
+        (:meth:`_shadow_draws`; the buffer then holds the last cascade's casters)."""
         d = self.meshes[k]
         buffers = self._lod_buffers.get((d.asset_index, d.level))
         buf = d.instances if buffers is None else buffers[2 if shadow else 0]
+        if shadow and cascade is not None and cascade < len(self._cascade_counts):
+            return buf, self._cascade_counts[cascade].get((d.asset_index, d.level), d.instance_count)
         return buf, self._count(d, shadow=shadow)
 
     def draw_calls(self, *, shadow: bool = False):
@@ -803,7 +809,8 @@ class SceneRenderer:
     def select_lod(self, camera, *, height_px: int) -> None:
         """Choose this frame's level per tree instance (:class:`realtime.lod.AssetLods`) from ``camera``
         for an image ``height_px`` high, and write each level's instances (view: frustum-culled, with
-        their dither values; shadow: every instance, ``shadow_offset`` levels coarser). Call before the
+        their dither values; shadow: every instance, ``shadow_offset`` levels coarser, cross-faded the
+        same way; the cascades of a forest cull them per cascade, :meth:`render_shadows`). Call before the
         frame's :meth:`set_time`, :meth:`render_shadows` and :meth:`draw`; without levels, nothing."""
         if not self.lods:
             return
@@ -818,12 +825,48 @@ class SceneRenderer:
                     dither_buf.write(dither.tobytes())
                 self._lod_counts[(a_index, k)] = (len(idx), 0)
             for k, (idx, dither) in enumerate(lods.shadow()):
-                _, _, shadow_buf, shadow_dither = self._lod_buffers[(a_index, k)]
-                if len(idx):
-                    shadow_buf.write(mats[idx].tobytes())
-                    shadow_dither.write(dither.tobytes())
-                self._lod_counts[(a_index, k)] = (self._lod_counts[(a_index, k)][0], len(idx))
+                self._shadow_selection[(a_index, k)] = (idx, dither)
+                self._write_shadow_instances(a_index, k, idx, dither)
+        self._shadow_culled = False
         self._lod_selected = True
+
+    def _write_shadow_instances(self, a_index: int, k: int, idx: np.ndarray, dither: np.ndarray) -> None:
+        """Level ``k`` of asset ``a_index`` casts the instances ``idx`` (with their dither values) in the
+        shadow pass."""
+        _, _, shadow_buf, shadow_dither = self._lod_buffers[(a_index, k)]
+        if len(idx):
+            shadow_buf.write(self._instances_f32[a_index][idx].tobytes())
+            shadow_dither.write(dither.tobytes())
+        self._lod_counts[(a_index, k)] = (self._lod_counts[(a_index, k)][0], len(idx))
+
+    def _shadow_draws(self, cascade: int | None, view_proj: np.ndarray | None) -> list:
+        """The shadow pass's draws (:meth:`draw_calls`) for one cascade of the map (``view_proj``: its
+        light matrix), its casters culled to the instances whose bounding sphere reaches into the
+        cascade's tile (sun-space x and y; every depth towards the sun is kept); ``cascade`` None: the
+        single map, every caster. Culling covers the assets with levels of detail (the forests the
+        cascades are for); the others are drawn whole."""
+        if self.lods and (cascade is not None or self._shadow_culled):
+            for a_index, lods in self.lods.items():
+                centres, radii = lods.selector.centres, lods.selector.radii
+                inside = None
+                if cascade is not None:
+                    m = np.asarray(view_proj, np.float64)
+                    clip = centres @ m[:2, :3].T + m[:2, 3]
+                    reach = radii[:, None] * np.linalg.norm(m[:2, :3], axis=1)[None, :]
+                    inside = np.all(np.abs(clip) <= 1.0 + reach, axis=1)
+                for k in range(lods.n_levels):
+                    idx, dither = self._shadow_selection[(a_index, k)]
+                    if inside is not None:
+                        keep = inside[idx]
+                        idx, dither = idx[keep], dither[keep]
+                    self._write_shadow_instances(a_index, k, idx, dither)
+            self._shadow_culled = cascade is not None
+            if cascade is not None:
+                del self._cascade_counts[cascade:]
+                self._cascade_counts.append({key: c[1] for key, c in self._lod_counts.items()})
+        if cascade is None:
+            self._cascade_counts.clear()
+        return self.draw_calls(shadow=True)
 
     @property
     def drawn_triangles(self) -> int:
@@ -850,7 +893,7 @@ class SceneRenderer:
                 "shadow", self._impostor_draws(shadow=True), view_proj=view_proj, time=self.time, view_dir=sun))
         cam = self.shadow_camera   # cascades: fitted to the frame's camera and clip planes (begin_frame)
         near, far = self.view_projection(cam)[1:] if cam is not None else (None, None)
-        self.shadow.render(self.draw_calls(shadow=True), self.shadow_points(), sun,
+        self.shadow.render(self._shadow_draws, self.shadow_points(), sun,
                            alpha_cutoff=self.options.alpha_cutoff, extra=extra, camera=cam, near=near, far=far)
 
     def lighting(self) -> dict:

@@ -464,7 +464,9 @@ class ShadowPass:
     def render(self, draws, points: np.ndarray, sun_dir: np.ndarray, *, alpha_cutoff: float, extra=(),
                camera=None, near: float | None = None, far: float | None = None) -> None:
         """``draws``: iterable of ``(vao_for(program), instances, is_leaf)`` callables' results, see
-        :func:`realtime.forward.render_scene`; ``points``: world points bounding every caster (and where
+        :func:`realtime.forward.render_scene`, or a callable ``draws(cascade, view_proj)`` giving them
+        per cascade (``cascade`` None and ``view_proj`` None: the single map; the renderer culls the
+        casters per cascade that way); ``points``: world points bounding every caster (and where
         their shadows fall); ``extra``: callables ``f(light_view_proj_bytes)`` drawing other casters
         with their own programs into the bound map (the impostors, :mod:`realtime.impostor_draw`). With
         cascades, ``camera`` and its clip planes ``near``, ``far`` (metres): the frame's view the
@@ -489,12 +491,18 @@ class ShadowPass:
             self._moments()
         target = self.fbo if vsm else self.fbo_depth
         target.use()
-        draws = list(draws)
+        if callable(draws):
+            draws_for = draws
+        else:
+            fixed = list(draws)
+
+            def draws_for(cascade, view_proj):
+                return fixed
         if not self.cascades:
             w.write("u_view_proj", self._light_bytes)
             self.ctx.viewport = (0, 0, s.size, s.size)
             target.clear(1.0, 1.0, 0.0, 0.0, depth=1.0)
-            for make_vao, instances, is_leaf in draws:
+            for make_vao, instances, is_leaf in draws_for(None, None):
                 w.set("u_alpha_test", int(is_leaf))
                 make_vao(prog).render(moderngl.TRIANGLES, instances=instances)
             for draw_extra in extra:
@@ -502,11 +510,11 @@ class ShadowPass:
         else:
             self.ctx.viewport = (0, 0, *self.atlas)
             target.clear(1.0, 1.0, 0.0, 0.0, depth=1.0)
-            for c, viewport in zip(self.cascades, self.viewports):
+            for k, (c, viewport) in enumerate(zip(self.cascades, self.viewports)):
                 self.ctx.viewport = viewport
                 light = c.view_proj.T.astype(np.float32).tobytes()
                 w.write("u_view_proj", light)
-                for make_vao, instances, is_leaf in draws:
+                for make_vao, instances, is_leaf in draws_for(k, c.view_proj):
                     w.set("u_alpha_test", int(is_leaf))
                     make_vao(prog).render(moderngl.TRIANGLES, instances=instances)
                 for draw_extra in extra:

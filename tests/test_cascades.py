@@ -310,3 +310,54 @@ def test_live_changes_reallocate_the_atlas():
         assert r.shadow.depth.size == (2048, 1024) and len(r.shadow.cascades) == 2
     finally:
         r.release()
+
+
+def test_each_cascade_draws_only_the_casters_that_reach_its_tile():
+    """forest-30 with levels of detail and 3 cascades from the walker's camera: each cascade's casters
+    (the count every level mesh draws there) hold every instance whose world bounding box reaches into
+    the cascade's tile (brute force over the 8 corners in the cascade's clip x, y), and the near cascade
+    draws fewer than all of them; the single map draws them all."""
+    from realtime.forward import RenderOptions, SceneRenderer
+    from realtime.lod import LodSettings
+    from scenes.catalogue import get_scene
+
+    sc = get_scene("forest-30")
+    c0 = sc.camera("fly-inside")
+    cam = Camera(position=c0.position, target=c0.target, fov_y_deg=60.0, width=96, height=72)
+    for cascades in (3, 1):
+        # geometric levels only, so that every caster is a mesh the count can be read from (the impostor
+        # level's casters are culled by the same selection)
+        r = SceneRenderer(sc, options=RenderOptions(supersample=1, ao=False, lod=LodSettings(impostor=None),
+                                                    shadows=ShadowSettings(cascades=cascades)))
+        try:
+            r.begin_frame(cam, height_px=cam.height)
+            r.render_shadows()
+            leaf_meshes = [k for k, d in enumerate(r.meshes) if d.is_leaf]   # one leaf mesh per level
+            per_asset = {}
+            for a_index, asset in enumerate(r.assets):
+                if a_index in r.lods:
+                    per_asset[a_index] = asset.instance_corners()
+            total = sum(len(c) for c in per_asset.values())
+            if cascades == 1:
+                assert not r.shadow.cascades
+                drawn = sum(r.instances(k, shadow=True)[1] for k in leaf_meshes)
+                assert drawn >= total
+                continue
+            assert len(r.shadow.cascades) == 3
+            for c, cascade in enumerate(r.shadow.cascades):
+                m = cascade.view_proj
+                drawn = 0
+                expected = 0
+                for a_index, corners in per_asset.items():
+                    clip = corners @ m[:2, :3].T + m[:2, 3]
+                    reaches = np.all((clip.min(axis=1) <= 1.0) & (clip.max(axis=1) >= -1.0), axis=1)
+                    expected += int(reaches.sum())
+                    # every instance casts from exactly one level outside a fade band, two inside one
+                    drawn_levels = [r.instances(k, shadow=True, cascade=c)[1] for k in leaf_meshes
+                                    if r.meshes[k].asset_index == a_index]
+                    drawn += sum(drawn_levels)
+                assert drawn >= expected or expected == 0, (c, drawn, expected)
+                if c == 0:
+                    assert drawn < total, (drawn, total)
+        finally:
+            r.release()
