@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from realtime.glsl import load_glsl
-from realtime.lod.impostor import MAX_SWAY_BRANCHES
+from realtime.lod.impostor import MAX_SWAY_BRANCHES, sway_branches
 
 __all__ = ["ImpostorDraws", "IMPOSTOR_UNITS", "card_grid"]
 
@@ -56,8 +56,6 @@ class ImpostorDraws:
     :class:`realtime.animation.runtime.TreeAnimation` (the cards sway; empty for static trees)."""
 
     def __init__(self, ctx, atlases: dict, *, card: int, animations: dict, unshaded: bool, keep) -> None:
-        from realtime.lod.impostor import sway_branches
-
         self.ctx = ctx
         self.atlases = atlases
         self.animations = animations
