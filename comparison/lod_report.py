@@ -220,10 +220,11 @@ def lod_section(out_dir, *, study: str = "quick", thresholds: dict | None = None
                "max_step_excess": float(max(excess)), "step_flip_lod": [float(x) for x in steps_lod],
                "step_flip_full": [float(x) for x in steps_full]}
     geometric = [r for r in rows if not r["impostor"]]
-    metrics = {"max_flip_vs_full": max(r["flip_vs_full"] for r in geometric),
-               "max_relmse_vs_full": max(r["relmse_vs_full"] for r in geometric),
-               "max_flip_vs_reference": max(r["flip_vs_reference"] for r in geometric),
-               "max_flip_vs_reference_excess": max(r["flip_vs_reference"] - r["full_flip_vs_reference"] for r in geometric),
+    metrics = {"max_flip_vs_full": max((r["flip_vs_full"] for r in geometric), default=0.0),
+               "max_relmse_vs_full": max((r["relmse_vs_full"] for r in geometric), default=0.0),
+               "max_flip_vs_reference": max((r["flip_vs_reference"] for r in geometric), default=0.0),
+               "max_flip_vs_reference_excess": max((r["flip_vs_reference"] - r["full_flip_vs_reference"] for r in geometric),
+                                                   default=0.0),
                "popping_excess": popping["max_step_excess"]}
     for r in rows:
         if r["impostor"]:   # the far level, apart: a card of a few pixels against meshes of a few pixels
@@ -233,6 +234,8 @@ def lod_section(out_dir, *, study: str = "quick", thresholds: dict | None = None
     failures = []
     for name, bound in thresholds.items():
         v = metrics.get(name)
+        if v is None and name.startswith("impostor_") and lod.impostor is None:
+            continue   # no impostor level to bound
         if v is None:
             failures.append(f"lod: unknown metric '{name}' in the thresholds")
         elif "max" in bound and not v <= bound["max"]:
