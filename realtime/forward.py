@@ -1027,10 +1027,10 @@ class SceneRenderer:
             self.shadow.bind(self.impostors.program("color"), writer=w)
             if not shadows:
                 w.set("u_shadow_filter", 0)
+            # the leaf programs' uniforms of this frame (sky, translucency switch, shading parameters); the
+            # names the impostor program lacks are skipped
             self.impostors.draw("color", self._impostor_draws(shadow=False), view_proj=view_proj, time=self.time,
-                                eye=camera.position, uniforms={
-                                    "u_sky_model": model, "u_sky_radiance": L,
-                                    "u_translucency_enabled": int(bool(options.translucency)), **self.param_uniforms()})
+                                eye=camera.position, uniforms=uniforms)
         if self.ground is not None:     # last: it rebinds the bark units and the bark's colour uniforms
             self.ground.draw(self.bark_prog, BARK_UNITS, writer=self._writers[self.bark_prog.glo])
         self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data)

@@ -76,7 +76,11 @@ class ImpostorDraws:
         self.card_ibo = keep(ctx.buffer(tris.tobytes()))
         self.card_triangles = len(tris)
         self.textures = {a: [keep(_upload(ctx, getattr(atlas, m))) for m in _MAPS] for a, atlas in atlases.items()}
-        self.sway = {a: sway_branches(anim.data) for a, anim in animations.items()}
+        #: per animated asset: (first-level branches followed, the padded uniform array of their columns)
+        self.sway = {}
+        for a, anim in animations.items():
+            branches = [int(b) for b in sway_branches(anim.data)]
+            self.sway[a] = (len(branches), branches + [0] * (MAX_SWAY_BRANCHES - len(branches)))
         self._keep = keep
         self._vaos: dict = {}
 
@@ -120,8 +124,8 @@ class ImpostorDraws:
             anim = self.animations.get(a_index)
             if anim is not None:
                 anim.bind(prog, leaves=False, time=time)
-                branches = self.sway[a_index]
-                w.set("u_sway_count", int(len(branches)))
-                if len(branches):
-                    w.set("u_sway_branch", [int(b) for b in branches] + [0] * (MAX_SWAY_BRANCHES - len(branches)))
+                count, columns = self.sway[a_index]
+                w.set("u_sway_count", count)
+                if count:
+                    w.set("u_sway_branch", columns)
             self._vao(name, a_index, instances, dither).render(moderngl.TRIANGLES, instances=int(count))
