@@ -87,7 +87,10 @@ void main()
     return;
 #endif
     vec3 T = u_translucency_enabled != 0 ? u_translucency_scale * Tr.rgb * inv : vec3(0.0);
-    vec3 n = normalize(v_object_to_world * normalize(2.0 * N.rgb * inv - 1.0));
+    // the blended normal; where the views' normals cancel (a texel of leaves facing every way, or two
+    // views disagreeing) it has no direction, and the surface is taken to face the viewer
+    vec3 nb = 2.0 * N.rgb * inv - 1.0;
+    vec3 n = dot(nb, nb) > 1e-8 ? normalize(v_object_to_world * normalize(nb)) : v_view_dir;
     vec3 E_sun = u_sun_irradiance * sun_visibility(surface, n, u_sun_dir);
     vec3 E_view = ambient_irradiance(n, O.rgb * inv, u_sun_irradiance);
     vec3 E_back = ambient_irradiance(-n, vec3(Tr.a * inv), u_sun_irradiance);

@@ -206,6 +206,20 @@ def test_impostor_sways_with_the_tree():
     assert 0.4 * abs(shift["full"]) < abs(shift["impostor"]) < 2.5 * abs(shift["full"])
 
 
+def test_swaying_impostors_shade_every_pixel_finitely():
+    """A blended normal can vanish (the four views' normals cancel at a texel): the shader then faces the
+    surface to the viewer instead of normalising a zero vector. This view, time and wind produced one
+    NaN pixel before (llvmpipe, 2026-12-18)."""
+    from realtime.animation import AnimationParams
+    from realtime.forward import RenderOptions, render_scene
+    from scenes.catalogue import grove
+
+    anim = AnimationParams(wind=(0.3, 0.0, 0.1), wind_strength=1.0, time=0.7)
+    img = render_scene(grove(2), options=RenderOptions(supersample=1, lod=ALL_IMPOSTOR, animation=anim))
+    assert np.isfinite(img).all()
+    assert (img[..., 3] > 0).mean() > 0.01
+
+
 @pytest.mark.parametrize("kw, needle", [
     (dict(impostor=ImpostorSpec(frames=1)), "frames"),
     (dict(impostor=ImpostorSpec(cell_px=4)), "cell_px"),
