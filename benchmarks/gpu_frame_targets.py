@@ -17,6 +17,8 @@ five with ``errors``, since the device returns at most 8 files from its output f
    camera at the forest's edge) as throughput,
    latency, CPU time of ``Pipeline.render`` and GPU timer queries per pass, each with its floor
    (``realtime.bench``); then, if time is left, the 1,000 trees without LOD.
+   Then ``lod_scale``: the 1,000 trees with every LOD switch size x2 and x4 (``BenchConfig.lod_scale``:
+   coarser levels and impostors nearer the camera), the trade the forest target may need.
 3. ``profile-1-tree.txt``, ``profile-1000-trees.txt`` (files of their own): cProfile of ``Pipeline.render`` (frames in
    flight, no timers), top 25 by cumulative time.
 4. ``feedback``: the transform-feedback variants
@@ -181,6 +183,34 @@ def run_targets(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, 
     return results
 
 
+def run_lod_scale(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, budget_s: float,
+                  animated: bool) -> None:
+    """The forest target with every switch size x2 and x4 (fewer triangles from the same camera)."""
+    from realtime.bench import run_bench
+
+    base = target_configs(smoke, animated)[2]
+    results, meta = [], {}
+    for k in (2.0, 4.0):
+        cfg = replace(base, name=f"1,000 trees, LOD x{k:g}", lod_scale=k)
+        if time.perf_counter() - T0 > budget_s:
+            log(f"time budget spent: {cfg.name} skipped")
+            results.append({"name": cfg.name, "skipped": "time budget"})
+            continue
+        log(f"lod scale: {cfg.name}")
+        try:
+            report = run_bench(tree=tree, configs=[cfg], frames=frames, warmup=warmup, timers=True, floor=True)
+        except Exception as exc:   # noqa: BLE001 - keep the other scale
+            log(f"  FAILED: {type(exc).__name__}: {exc}")
+            results.append({"name": cfg.name, "skipped": f"{type(exc).__name__}: {exc}"})
+            continue
+        meta = {k2: v for k2, v in report.items() if k2 != "results"}
+        r = report["results"][0]
+        results.append(r)
+        log(f"  throughput {r['throughput_ms']:.2f} ms, {r['triangles']} triangles")
+        record(out, "lod_scale", {**meta, "results": results}, table(results))
+    record(out, "lod_scale", {**meta, "results": results}, table(results))
+
+
 def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[int, int], lod: bool, renders: int,
                    animated: bool, scene_name: str = "") -> None:
     from realtime.bench import BenchConfig, bench_camera, bench_render_options, bench_scene
@@ -334,7 +364,9 @@ def main(argv=None) -> int:
                                     f"animation {animated}, LOD in the renderer {env['lod_in_renderer']}")
     results = run_targets(out, tree=tree, smoke=smoke, frames=frames, warmup=warmup, budget_s=args.budget_s,
                           note=note, animated=animated)
-    stages = [("profile-1-tree", lambda: profile_render(out, "1-tree", tree=tree, trees=1,
+    stages = [("lod-scale", lambda: run_lod_scale(out, tree=tree, smoke=smoke, frames=frames // 3 if not smoke else 2,
+                                                  warmup=warmup, budget_s=args.budget_s, animated=animated)),
+              ("profile-1-tree", lambda: profile_render(out, "1-tree", tree=tree, trees=1,
                                                         size=(96, 64) if smoke else (1024, 768), lod=False,
                                                         renders=4 if smoke else 200, animated=animated)),
               ("profile-1000-trees", lambda: profile_render(out, "1000-trees", tree=tree, trees=9 if smoke else 1000,

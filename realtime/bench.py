@@ -85,6 +85,9 @@ class BenchConfig:
     #: cascaded shadow maps (ShadowSettings.cascades): 1-4, or "auto" (the scene decides: forests
     #: FOREST_CASCADES, the tree and the groves 1); the forest walks set FOREST_CASCADES explicitly
     cascades: int | str = "auto"
+    #: levels of detail: every switch size times this (``LodSettings.scaled``); above 1 the coarser
+    #: levels and the impostors take over nearer the camera (fewer triangles, less fidelity)
+    lod_scale: float = 1.0
 
 
 @dataclass
@@ -258,7 +261,7 @@ def bench_render_options(cfg: BenchConfig, params) -> RenderOptions:
     if cfg.lod and lod_available():
         from realtime.lod import LodSettings
 
-        extra["lod"] = LodSettings()
+        extra["lod"] = LodSettings().scaled(cfg.lod_scale) if cfg.lod_scale != 1.0 else LodSettings()
     return RenderOptions(supersample=1, shading=cfg.shading, params=params, shadows=ShadowSettings(size=cfg.shadow_size,
                                                                                           cascades=cfg.cascades),
                          animation=animation, animation_mode=cfg.animation_mode,
