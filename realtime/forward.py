@@ -449,22 +449,29 @@ class SceneRenderer:
         """Bake every level-of-detail asset's impostor with this renderer's own full-detail meshes,
         maps and AO (:func:`realtime.lod.impostor.bake_impostor`) and set up their draws."""
         from realtime.impostor_draw import ImpostorDraws
-        from realtime.lod.impostor import bake_impostor
 
         spec = self.options.lod.impostor
+        atlases = self._bake_impostors()
+        self.impostors = ImpostorDraws(self.ctx, atlases, card=int(spec.card_grid),
+                                       animations={a: self.animations[a] for a in atlases if a in self.animations},
+                                       unshaded=self.options.shading == "unshaded", keep=self._keep)
+        for prog in self.impostors.programs.values():
+            self.use_frame_block(prog)
+
+    def _bake_impostors(self) -> dict:
+        """Asset index -> its :class:`realtime.lod.ImpostorAtlas`, baked now over the asset's bounding
+        sphere from the current meshes, maps and AO vertex colours."""
+        from realtime.lod.impostor import bake_impostor
+
         atlases = {}
         for a_index, lods in self.lods.items():
             if lods.impostor_level is None:
                 continue
             lo, hi = self.assets[a_index].bbox()
             centre = 0.5 * (lo + hi)
-            atlases[a_index] = bake_impostor(self, a_index, spec, centre=centre,
+            atlases[a_index] = bake_impostor(self, a_index, self.options.lod.impostor, centre=centre,
                                              radius=float(np.linalg.norm(hi - centre)))
-        self.impostors = ImpostorDraws(self.ctx, atlases, card=int(spec.card_grid),
-                                       animations={a: self.animations[a] for a in atlases if a in self.animations},
-                                       unshaded=self.options.shading == "unshaded", keep=self._keep)
-        for prog in self.impostors.programs.values():
-            self.use_frame_block(prog)
+        return atlases
 
     def _impostor_draws(self, *, shadow: bool) -> list[tuple]:
         """``(asset index, instance buffer, dither buffer or None, count)`` of the impostor level this
@@ -601,8 +608,8 @@ class SceneRenderer:
     def set_params(self, params) -> set[str]:
         """Switch to new :class:`realtime.params.ShadingParams` on the live renderer (the tuner and the
         viewer do, between frames): uniforms at the next :meth:`draw`, the shadow bias and radius at the
-        next :meth:`render_shadows`; the AO vertex colours are re-written when a bounce albedo changed and
-        the HL2 maps re-uploaded when the sigma scale did (both bakes cached by content). Returns the
+        next :meth:`render_shadows`; the AO vertex colours (and the impostors baked from them) are re-written
+        when a bounce albedo changed and the HL2 maps re-uploaded when the sigma scale did (both bakes cached by content). Returns the
         bakes that changed ("ao", "hl2")."""
         from realtime.params import ShadingParams, rebake_kinds
 
@@ -619,6 +626,8 @@ class SceneRenderer:
                 d.vbo.write(vertex_bytes(d.mesh.positions, d.mesh.normals, d.uvs, ao_front, ao_back))
             if self.ground is not None:
                 self.ground.set_ao(self._ground_ao(self.ground.mesh))
+            if self.impostors is not None:   # the far level carries the baked AO and its bounce colours
+                self.impostors.update(self._bake_impostors())
         if self.thesis and self.sky_specular is not None:
             self._update_sky_specular()
         if "hl2" in changed and self.thesis:

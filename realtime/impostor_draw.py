@@ -37,13 +37,18 @@ def card_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
     return corners, tris.astype(np.uint32)
 
 
+def _rgba8(image: np.ndarray) -> bytes:
+    """An atlas map (premultiplied values in [0, 1], (H, W, 4)) as RGBA8 bytes."""
+    return np.ascontiguousarray(np.clip(np.round(np.asarray(image, np.float32) * 255.0), 0, 255)
+                                .astype(np.uint8)).tobytes()
+
+
 def _upload(ctx, image: np.ndarray):
     """An RGBA8 atlas texture (premultiplied values in [0, 1]) with trilinear mipmaps."""
     import moderngl
 
     h, w = image.shape[:2]
-    data = np.clip(np.round(np.asarray(image, np.float32) * 255.0), 0, 255).astype(np.uint8)
-    tex = ctx.texture((w, h), 4, np.ascontiguousarray(data).tobytes(), dtype="f1")
+    tex = ctx.texture((w, h), 4, _rgba8(image), dtype="f1")
     tex.build_mipmaps()
     tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
     tex.repeat_x = tex.repeat_y = False
@@ -83,6 +88,17 @@ class ImpostorDraws:
             self.sway[a] = (len(branches), branches + [0] * (MAX_SWAY_BRANCHES - len(branches)))
         self._keep = keep
         self._vaos: dict = {}
+
+    def update(self, atlases: dict) -> None:
+        """Replace the maps of the assets in ``atlases`` (asset index -> a re-baked
+        :class:`realtime.lod.ImpostorAtlas` of the same spec) in place, mipmaps rebuilt."""
+        for a, atlas in atlases.items():
+            if a not in self.textures:
+                raise KeyError(f"impostor update: asset {a} has no impostor")
+            for tex, m in zip(self.textures[a], _MAPS):
+                tex.write(_rgba8(getattr(atlas, m)))
+                tex.build_mipmaps()
+            self.atlases[a] = atlas
 
     def program(self, name: str):
         return self.programs[name]

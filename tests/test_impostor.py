@@ -232,3 +232,28 @@ def test_bad_impostor_settings_are_one_line_errors(kw, needle):
     with pytest.raises(CanopyError, match=needle) as err:
         LodSettings(**kw).validate()
     assert "\n" not in str(err.value)
+
+
+def test_set_params_rebakes_the_impostors_from_the_new_ao():
+    """A changed AO bounce albedo (``ShadingParams.ao_leaf_albedo_scale``) re-bakes the far level:
+    the live renderer's atlas after :meth:`set_params` equals the atlas of a renderer built with the
+    new parameters, and differs from the old one."""
+    from realtime.forward import RenderOptions, SceneRenderer
+    from realtime.params import ShadingParams
+
+    sc = _grove(48)
+    new = ShadingParams(ao_leaf_albedo_scale=0.2)
+    live = SceneRenderer(sc, options=RenderOptions(lod=ALL_IMPOSTOR, supersample=1, ground=False))
+    fresh = SceneRenderer(sc, options=RenderOptions(lod=ALL_IMPOSTOR, supersample=1, ground=False, params=new))
+    try:
+        (a,) = live.impostors.atlases
+        before = live.impostors.atlases[a].ao.copy()
+        assert "ao" in live.set_params(new)
+        after, expected = live.impostors.atlases[a].ao, fresh.impostors.atlases[a].ao
+        assert np.abs(after - before).max() > 0.01        # less bounce light: darker far-side AO
+        np.testing.assert_allclose(after, expected, atol=1e-6)
+        stored = np.frombuffer(live.impostors.textures[a][3].read(), np.uint8).reshape(expected.shape)
+        np.testing.assert_array_equal(stored, np.clip(np.round(expected * 255.0), 0, 255).astype(np.uint8))
+    finally:
+        live.release()
+        fresh.release()

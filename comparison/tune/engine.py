@@ -189,6 +189,7 @@ class Evaluator:
         s = self.supersample
         w, h = view.width * s, view.height * s
         fbo = self._target(w, h)
+        r.begin_frame(cam, height_px=view.height)   # as render_scene: the frame block, cascades and levels
         r.render_shadows()
         fbo.use()
         self.ctx.viewport = (0, 0, w, h)
