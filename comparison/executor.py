@@ -42,7 +42,7 @@ import numpy as np
 from scenes.errors import CanopyError
 
 __all__ = ["RenderTask", "Executor", "InProcess", "DaskExecutor", "open_executor", "check_executor_options",
-           "canopy_version", "run_task", "task_digest", "CONNECT_TIMEOUT_S", "MAX_WORKERS", "VersionMismatch"]
+           "canopy_version", "check_worker_versions", "run_task", "task_digest", "CONNECT_TIMEOUT_S", "MAX_WORKERS", "VersionMismatch"]
 
 #: a scheduler that does not answer within this many seconds is reported unreachable
 CONNECT_TIMEOUT_S = 5.0
@@ -600,7 +600,7 @@ def open_executor(*, workers: int | None = None, scheduler: str | None = None, c
     ex = DaskExecutor(client, description=description, cluster=cluster, dashboard=_dashboard(client), cache=cache,
                       variant=variant)
     try:
-        _check_worker_versions(client, ex.version)
+        check_worker_versions(client, ex.version)
     except BaseException:
         ex.close()
         raise
@@ -619,8 +619,9 @@ def _has_bokeh() -> bool:
     return True
 
 
-def _check_worker_versions(client, version: str) -> None:
-    """Refuse the run when a connected worker runs another Canopy (workers joining later are checked per task)."""
+def check_worker_versions(client, version: str) -> None:
+    """Refuse the run (a one-line CanopyError) when a worker connected to ``client`` (a Dask client) runs
+    a Canopy other than ``version`` (:func:`canopy_version`); workers joining later are checked per task."""
     try:
         versions = client.run(canopy_version)
     except Exception as exc:  # noqa: BLE001 (a worker without Canopy at all)

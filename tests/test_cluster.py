@@ -125,10 +125,10 @@ def test_unreachable_scheduler_is_one_line_within_10_s():
 
 
 def test_worker_of_another_canopy_version_is_refused(cluster):
-    from comparison.executor import _check_worker_versions, canopy_version
+    from comparison.executor import check_worker_versions, canopy_version
 
     with pytest.raises(CanopyError) as err:
-        _check_worker_versions(cluster.client, "0.0.1+differentsrc")
+        check_worker_versions(cluster.client, "0.0.1+differentsrc")
     assert canopy_version() in str(err.value) and "0.0.1+differentsrc" in str(err.value)
     # a task from a client of another version is refused by the worker that gets it, naming both
     fut = cluster.client.submit(__import__("comparison.executor", fromlist=["run_task"]).run_task,

@@ -44,10 +44,10 @@ def test_forest_placements():
     scale = np.array([t["scale"] for t in trees])
     assert rot.min() >= 0 and rot.max() < 360 and np.ptp(rot) > 300
     assert scale.min() >= 0.85 and scale.max() <= 1.15 and np.ptp(scale) > 0.2
-    # the lane of the fly-through is free of trunks
-    from scenes.forest import _distance_to_polyline, _path_points
-
-    assert _distance_to_polyline(xz, _path_points(spec)).min() > spec.path_clearance
+    # the lane of the fly-through is free of trunks: brute force over 2,001 camera positions along it
+    lane = np.array([[k["position"][0], k["position"][2]] for k in fly_path(spec, keys=2001)])
+    gap = np.linalg.norm(xz[:, None, :] - lane[None], axis=2).min(axis=1)
+    assert gap.min() > spec.path_clearance - 0.05   # 0.05 m: the path is sampled, not the exact curve
     assert forest_placements(spec) == trees
     assert forest_placements(ForestSpec(count=150, seed=8)) != trees
 

@@ -442,12 +442,24 @@ def test_read_only_cache_builds_without_storing(tmp_path):
 
 
 @pytest.mark.parametrize("content", ["[]", "{}", '"x"', "{\"fingerprint\": 5}", "not json"])
-def test_corrupt_variants_cache_is_ignored(tmp_path, content):
-    from scenes.mitsuba_variant import _fingerprint, _load_cache
+def test_corrupt_variants_cache_is_ignored(tmp_path, monkeypatch, content):
+    """A cache that is not the object detect() writes: probed again (no real probes: a stand-in that
+    records them), and the cache rewritten whole."""
+    from scenes import mitsuba_variant as mv
 
-    path = tmp_path / "mitsuba-variants.json"
+    monkeypatch.setenv("CANOPY_CACHE_DIR", str(tmp_path))
+    path = mv.cache_entry_path(".", "mitsuba-variants.json")
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(content)
-    assert _load_cache(path, _fingerprint(None)) is None
+    probed = []
+    monkeypatch.setattr(mv, "probe_variant", lambda v: probed.append(v) or mv.ProbeResult(v, v == "scalar_rgb", 0.0, ""))
+    detection = mv.detect()
+    assert probed, "a corrupt cache must not be trusted"
+    assert {p.variant for p in detection.probes} == set(mv.VARIANT_ORDER)
+    data = json.loads(path.read_text())
+    assert data["fingerprint"] == detection.fingerprint and len(data["probes"]) == len(mv.VARIANT_ORDER)
+    probed.clear()
+    assert mv.detect().probes == detection.probes and not probed   # the rewritten cache is used
 
 
 def test_variants_cache_claiming_cuda_works(tmp_path, mitsuba_variant):
