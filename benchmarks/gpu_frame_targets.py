@@ -17,8 +17,8 @@ five with ``errors``, since the device returns at most 8 files from its output f
    camera at the forest's edge) as throughput,
    latency, CPU time of ``Pipeline.render`` and GPU timer queries per pass, each with its floor
    (``realtime.bench``); then, if time is left, the 1,000 trees without LOD.
-   Then ``lod_scale``: the 1,000 trees with every LOD switch size x2 and x4 (``BenchConfig.lod_scale``:
-   coarser levels and impostors nearer the camera), the trade the forest target may need.
+   Then ``sweep`` (:func:`sweep_configs`): LOD switch sizes x2 to x8, no depth-first pass, per-pass
+   animation, the 100 trees with LOD: the trades the targets may need.
 3. ``profile-1-tree.txt``, ``profile-1000-trees.txt`` (files of their own): cProfile of ``Pipeline.render`` (frames in
    flight, no timers), top 25 by cumulative time.
 4. ``feedback``: the transform-feedback variants
@@ -183,32 +183,45 @@ def run_targets(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, 
     return results
 
 
-def run_lod_scale(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, budget_s: float,
-                  animated: bool) -> None:
-    """The forest target with every switch size x2 and x4 (fewer triangles from the same camera)."""
+def sweep_configs(smoke: bool, animated: bool) -> list:
+    """The trades the frame targets may need, around the targets' own configurations: the 1,000 trees
+    with every LOD switch size x2, x4 and x8 (``BenchConfig.lod_scale``: coarser levels and impostors
+    nearer the camera), without the depth-first pass (``BenchConfig.depth_prepass``: the geometry drawn
+    once less, hidden fragments shaded), with per-pass animation; the 100 trees with levels of detail."""
+    _, grove, forest = target_configs(smoke, animated)
+    out = [replace(forest, name=f"1,000 trees, LOD x{k:g}", lod_scale=k) for k in (2.0, 4.0, 8.0)]
+    out += [replace(forest, name=f"1,000 trees, LOD x{k:g}, no depth pass", lod_scale=k, depth_prepass=False)
+            for k in (1.0, 4.0, 8.0)]
+    out += [replace(forest, name="1,000 trees, LOD x4, per-pass anim.", lod_scale=4.0, animation_mode="per-pass")]
+    out += [replace(grove, name=f"100 trees, LOD x{k:g}", lod=True, lod_scale=k) for k in (1.0, 2.0, 4.0)]
+    out += [replace(grove, name="100 trees, LOD x2, no depth pass", lod=True, lod_scale=2.0, depth_prepass=False)]
+    return [out[0], out[3]] if smoke else out   # the smoke run proves the two new switches only
+
+
+def run_sweep(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, budget_s: float,
+              animated: bool) -> None:
+    """:func:`sweep_configs`, recorded after each configuration (``sweep`` in results.json)."""
     from realtime.bench import run_bench
 
-    base = target_configs(smoke, animated)[2]
     results, meta = [], {}
-    for k in (2.0, 4.0):
-        cfg = replace(base, name=f"1,000 trees, LOD x{k:g}", lod_scale=k)
+    for cfg in sweep_configs(smoke, animated):
         if time.perf_counter() - T0 > budget_s:
             log(f"time budget spent: {cfg.name} skipped")
             results.append({"name": cfg.name, "skipped": "time budget"})
             continue
-        log(f"lod scale: {cfg.name}")
+        log(f"sweep: {cfg.name}")
         try:
             report = run_bench(tree=tree, configs=[cfg], frames=frames, warmup=warmup, timers=True, floor=True)
-        except Exception as exc:   # noqa: BLE001 - keep the other scale
+        except Exception as exc:   # noqa: BLE001 - keep the other configurations
             log(f"  FAILED: {type(exc).__name__}: {exc}")
             results.append({"name": cfg.name, "skipped": f"{type(exc).__name__}: {exc}"})
             continue
-        meta = {k2: v for k2, v in report.items() if k2 != "results"}
+        meta = {k: v for k, v in report.items() if k != "results"}
         r = report["results"][0]
         results.append(r)
         log(f"  throughput {r['throughput_ms']:.2f} ms, {r['triangles']} triangles")
-        record(out, "lod_scale", {**meta, "results": results}, table(results))
-    record(out, "lod_scale", {**meta, "results": results}, table(results))
+        record(out, "sweep", {**meta, "results": results}, table(results))
+    record(out, "sweep", {**meta, "results": results}, table(results))
 
 
 def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[int, int], lod: bool, renders: int,
@@ -364,8 +377,8 @@ def main(argv=None) -> int:
                                     f"animation {animated}, LOD in the renderer {env['lod_in_renderer']}")
     results = run_targets(out, tree=tree, smoke=smoke, frames=frames, warmup=warmup, budget_s=args.budget_s,
                           note=note, animated=animated)
-    stages = [("lod-scale", lambda: run_lod_scale(out, tree=tree, smoke=smoke, frames=frames // 3 if not smoke else 2,
-                                                  warmup=warmup, budget_s=args.budget_s, animated=animated)),
+    stages = [("sweep", lambda: run_sweep(out, tree=tree, smoke=smoke, frames=2 if smoke else max(2, frames // 3),
+                                          warmup=1 if smoke else 5, budget_s=args.budget_s, animated=animated)),
               ("profile-1-tree", lambda: profile_render(out, "1-tree", tree=tree, trees=1,
                                                         size=(96, 64) if smoke else (1024, 768), lod=False,
                                                         renders=4 if smoke else 200, animated=animated)),

@@ -88,6 +88,9 @@ class BenchConfig:
     #: levels of detail: every switch size times this (``LodSettings.scaled``); above 1 the coarser
     #: levels and the impostors take over nearer the camera (fewer triangles, less fidelity)
     lod_scale: float = 1.0
+    #: the pipeline's depth-first pass (PipelineSettings.depth_prepass): off draws the geometry once
+    #: less, at the price of shading hidden fragments (a trade a geometry-bound GPU may prefer)
+    depth_prepass: bool = True
 
 
 @dataclass
@@ -344,7 +347,8 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
                 scenes[cfg.trees] = bench_scene(tree, cfg.trees)
             scene = scenes[cfg.trees]
         options = bench_render_options(cfg, params)
-        pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(), render_options=options,
+        settings = PipelineSettings(depth_prepass=cfg.depth_prepass)
+        pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=settings, render_options=options,
                         timers=False, ctx=ctx)
         cam = bench_camera(scene, cfg)
         try:
@@ -359,7 +363,7 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
         finally:
             pipe.release()
         if timers:
-            pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(),
+            pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=settings,
                             render_options=options, timers=True, ctx=ctx)
             try:
                 result.gpu_ms = _median_timings(pipe, cam, frames=frames, warmup=warmup)

@@ -964,9 +964,15 @@ class SceneRenderer:
         dist = centres @ planes[:, :3].T + planes[:, 3]
         return np.flatnonzero(np.all(dist >= -(radius * scales)[:, None], axis=1))
 
-    def draw(self, camera, *, shadows: bool = True, window: tuple[float, float, float, float] | None = None) -> None:
+    def draw(self, camera, *, shadows: bool = True, window: tuple[float, float, float, float] | None = None,
+             depth_prepassed: bool = False) -> None:
         """The colour pass of branches and leaves into the bound framebuffer (depth test on).
         ``shadows = False`` ignores the shadow map (for frames that skip the shadow pass);
+        ``depth_prepassed``: the bound depth buffer already holds the trees' depth (the pipeline's
+        depth-first pass, depth test ``<=``), so the trees and impostors draw with depth writes off: their
+        shaders discard (alpha test, dither), and a shader that may discard while it writes depth loses the
+        early depth test, shading every hidden layer of leaves; the ground, which that pass does not draw,
+        writes its depth as before;
         ``window = (x0, y0, x1, y1)`` renders only that part of the view, in normalised device
         coordinates, stretched over the framebuffer (tiled rendering, thesis section 6.3.7)."""
         import moderngl
@@ -1022,6 +1028,9 @@ class SceneRenderer:
                 visible[a_index] = len(idx)
                 if len(idx) and len(idx) < len(matrices):
                     self.visible_buffers[a_index].write(self._instances_f32[a_index][idx].tobytes())
+        fbo = self.ctx.fbo
+        if depth_prepassed:
+            fbo.depth_mask = False
         for k, d in enumerate(self.meshes):
             prog = self.leaf_prog if d.is_leaf else self.bark_prog
             lod = (d.asset_index, d.level) in self._lod_counts
@@ -1040,6 +1049,8 @@ class SceneRenderer:
             # names the impostor program lacks are skipped
             self.impostors.draw("color", self._impostor_draws(shadow=False), view_proj=view_proj, time=self.time,
                                 eye=camera.position, uniforms=uniforms)
+        if depth_prepassed:
+            fbo.depth_mask = True
         if self.ground is not None:     # last: it rebinds the bark units and the bark's colour uniforms
             self.ground.draw(self.bark_prog, BARK_UNITS, writer=self._writers[self.bark_prog.glo])
         self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data)

@@ -312,7 +312,7 @@ class Pipeline:
                 self.fbo_hdr.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
             if s.depth_prepass:
                 ctx.depth_func = "<="
-            r.draw(cam, shadows=s.shadow)
+            r.draw(cam, shadows=s.shadow, depth_prepassed=s.depth_prepass)
             ctx.depth_func = "<"
         if not s.depth_prepass:
             ctx.disable(moderngl.DEPTH_TEST)
