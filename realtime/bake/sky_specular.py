@@ -38,34 +38,30 @@ import numpy as np
 
 from scenes.errors import CanopyError
 
-__all__ = ["prefilter_sky", "specular_albedo_table", "sky_specular", "sky_specular_maps", "lobe_weight", "latlong_lookup",
+__all__ = ["prefilter_sky", "specular_albedo_table", "sky_specular", "sky_specular_maps", "lobe_weight", "lobe_weight_cos",
+           "latlong_lookup",
            "TABLE_SIZE"]
 
 #: entries of the directional-albedo table over mu_v in [0, 1] (``(i + 0.5) / TABLE_SIZE``)
 TABLE_SIZE = 32
 
 
-def _beckmann(nh, m):
-    c2 = np.clip(nh, 1e-6, 1.0) ** 2
-    return np.exp((c2 - 1.0) / (m * m * c2)) / (math.pi * m * m * c2 * c2)
-
-
-def _fresnel(c, eta):
-    c = np.asarray(c, np.float64)
-    s2 = (1.0 - c * c) / (eta * eta)
-    ct = np.sqrt(np.maximum(1.0 - s2, 0.0))
-    rs = (c - eta * ct) / (c + eta * ct)
-    rp = (eta * c - ct) / (eta * c + ct)
-    return np.where(s2 >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
-
-
 def lobe_weight(r: np.ndarray, l: np.ndarray, m: float) -> np.ndarray:
-    """``w(l) = D(r.h) (r.l) / (4 h.l)`` for unit r (..., 3) and l (..., 3); 0 where r . l <= 0."""
-    h = r + l
-    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
-    rl = np.einsum("...i,...i->...", r, l)
-    hl = np.maximum(np.einsum("...i,...i->...", h, l), 1e-6)
-    return np.where(rl > 0.0, _beckmann(np.einsum("...i,...i->...", r, h), m) * rl / (4.0 * hl), 0.0)
+    """``w(l) = D(r.h) (r.l) / (4 h.l)`` for unit r (..., 3) and l (..., 3); 0 where r . l <= 0
+    (:func:`lobe_weight_cos` of ``r . l``)."""
+    return lobe_weight_cos(np.einsum("...i,...i->...", r, l), m)
+
+
+def lobe_weight_cos(rl: np.ndarray, m: float) -> np.ndarray:
+    """The lobe weight of :func:`lobe_weight` as a function of ``rl = r . l`` alone: with h the unit
+    half vector of unit r and l, ``r . h = h . l = sqrt((1 + r.l) / 2)``, so
+    ``w = D(c) (r.l) / (4 c)`` with that c (Beckmann D, :func:`realtime.leaf_shading.beckmann_d`);
+    0 where r . l <= 0. The prefilter is therefore a convolution with a rotationally symmetric kernel."""
+    from realtime.leaf_shading import beckmann_d
+
+    rl = np.asarray(rl, np.float64)
+    c = np.clip(np.sqrt(np.clip(0.5 * (1.0 + rl), 0.0, 1.0)), 1e-6, 1.0)
+    return np.where(rl > 0.0, beckmann_d(c, m) * rl / (4.0 * c), 0.0)
 
 
 def _source(sun_direction, turbidity: float, scale: float, width: int):
@@ -111,7 +107,7 @@ def prefilter_sky(sun_direction, turbidity: float, roughness: float, *, scale: f
     d, wL = dirs[sky], L[sky] * omega[sky, None]
     result = np.empty((len(r), 3))
     for s in range(0, len(r), 128):
-        result[s:s + 128] = lobe_weight(r[s:s + 128, None, :], d[None, :, :], float(roughness)) @ wL / total
+        result[s:s + 128] = lobe_weight_cos(r[s:s + 128] @ d.T, float(roughness)) @ wL / total
     return result.reshape(width // 2, width, 3).astype(np.float32)
 
 
@@ -119,6 +115,9 @@ def specular_albedo_table(roughness: float, eta: float, *, n: int = TABLE_SIZE, 
     """``E(mu_v) = integral f(l, v) (n . l) dl`` of the shader's Cook-Torrance BRDF (Beckmann D, the
     dielectric Fresnel F at v.h, V-cavity G) at ``mu_v = (i + 0.5) / n``, i = 0..n-1: (n,) float32.
     Midpoint quadrature over the hemisphere in (cos theta_l, phi_l), ``quadrature`` x ``2 quadrature``."""
+    from realtime.leaf_shading import beckmann_d, cook_torrance_g
+    from scenes.multipole import fresnel_dielectric
+
     mu_l = (np.arange(quadrature) + 0.5) / quadrature
     phi = (np.arange(2 * quadrature) + 0.5) * math.pi / quadrature
     sl = np.sqrt(1.0 - mu_l ** 2)
@@ -132,8 +131,8 @@ def specular_albedo_table(roughness: float, eta: float, *, n: int = TABLE_SIZE, 
         h = l + v
         h /= np.linalg.norm(h, axis=1, keepdims=True)
         nh, vh, nl = h[:, 2], np.maximum(h @ v, 1e-6), l[:, 2]
-        g = np.minimum(1.0, np.minimum(2.0 * nh * mv / vh, 2.0 * nh * nl / vh))
-        f = _beckmann(nh, roughness) * _fresnel(vh, eta) * g / (4.0 * nl * mv)
+        g = cook_torrance_g(nh, mv, nl, vh)
+        f = beckmann_d(np.clip(nh, 1e-6, 1.0), roughness) * fresnel_dielectric(vh, eta) * g / (4.0 * nl * mv)
         out[i] = float((f * nl).sum() * d_omega)
     return out.astype(np.float32)
 
