@@ -19,12 +19,17 @@ def test_gpu_frame_targets_smoke(tmp_path):
     files = sorted(p.name for p in out.iterdir())
     assert files == ["profile-1-tree.txt", "profile-1000-trees.txt", "results.json", "summary.txt"]   # <= 8 come back
     data = json.loads((out / "results.json").read_text())
-    assert {"environment", "targets", "feedback", "animation_modes", "verdicts"} <= set(data)
+    assert {"environment", "targets", "sweep", "feedback", "animation_modes", "verdicts"} <= set(data)
     targets = data["targets"]
     assert [r["name"] for r in targets["results"]] == ["thesis reference (1 tree)", "100 trees", "1,000 trees with LOD"]
     for r in targets["results"]:
         assert not r.get("skipped"), r
         assert r["throughput_ms"] > 0 and r["floor"]["throughput_ms"] > 0 and r["gpu_ms"]
+    sweep = data["sweep"]["results"]   # the smoke run: one LOD scale, one configuration without the depth pass
+    assert [r["name"] for r in sweep] == ["1,000 trees, LOD x2", "1,000 trees, LOD x1, no depth pass"]
+    assert all(r["throughput_ms"] > 0 and r["gpu_ms"] for r in sweep)
+    assert sweep[1]["gpu_ms"]["depth"] < 0.2 * sweep[1]["gpu_ms"]["color"]   # no depth-first geometry drawn
+    assert sweep[0]["lod_scale"] == 2.0 and sweep[1]["depth_prepass"] is False
     assert len(data["animation_modes"]["results"]) == 8 and len(data["feedback"]["variants"]) == 7
     summary = (out / "summary.txt").read_text()
     assert "== targets ==" in summary and "== verdicts ==" in summary and "NOT MET" in summary
