@@ -201,7 +201,10 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
           max_trees: int = typer.Option(100, help="largest grove of the trees experiment"),
           size: str = typer.Option(None, help="render every configuration at WxH instead (quick runs)"),
           out: Path = typer.Option(Path("out/bench.json"), help="JSON report"),
-          params: Path = typer.Option(None, "--params", help="shading parameters TOML (realtime.params)")) -> None:
+          params: Path = typer.Option(None, "--params", help="shading parameters TOML (realtime.params)"),
+          lod_scale: float = typer.Option(1.0, "--lod-scale",
+                                          help="configurations with levels of detail: every switch size times this "
+                                               "(above 1: coarser levels nearer; 1/16 to 16)")) -> None:
     """Throughput, latency and CPU time per configuration (GPU timer queries per pass with --timers;
     the floor with -e floor): the experiments of thesis section 6.4."""
     from rich.console import Console
@@ -218,6 +221,10 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
     warmup = check_int(warmup, name="--warmup", minimum=0, maximum=MAX_FRAMES)
     flush_every = check_int(flush_every, name="--flush-every", minimum=1, maximum=MAX_FRAMES)
     max_trees = check_int(max_trees, name="--max-trees", minimum=1, maximum=10_000)
+    from realtime.lod import LOD_SCALE_RANGE
+    from scenes.limits import check_float
+
+    lod_scale = check_float(lod_scale, name="--lod-scale", minimum=LOD_SCALE_RANGE[0], maximum=LOD_SCALE_RANGE[1])
     chosen = list(experiment or ())
     unknown = sorted(set(chosen) - set(EXPERIMENTS) - {FLOOR})
     if unknown:
@@ -234,6 +241,10 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
     configs = [c for c in bench_configs(experiments=experiments, tree_counts=tuple(n for n in (1, 4, 16, 100) if n <= max_trees),
                                         lod_tree_counts=tuple(n for n in (100, 1000) if n <= max_trees) or (max_trees,))
                if c.trees <= max_trees]
+    if lod_scale != 1.0:
+        from dataclasses import replace as _replace
+
+        configs = [_replace(c, lod_scale=lod_scale) if c.lod else c for c in configs]
     if size:
         try:
             w, h = (int(x) for x in size.lower().split("x"))

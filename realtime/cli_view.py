@@ -39,7 +39,10 @@ def view(scene: str = typer.Argument("tree-dense", help="scene name or path to a
          vsync: bool = typer.Option(True, "--vsync/--no-vsync", help="wait for the display's refresh"),
          params: Path = typer.Option(None, "--params", help="start from these shading parameters (TOML, realtime.params); the GUI's save writes them back"),
          params_save_to: Path = typer.Option(None, "--params-save-to", help="file the GUI's 'save parameters' writes (default: --params, else shading-params.toml)"),
-         lod: bool = typer.Option(False, "--lod/--no-lod", help="levels of detail for the trees (realtime.lod)")) -> None:
+         lod: bool = typer.Option(False, "--lod/--no-lod", help="levels of detail for the trees (realtime.lod)"),
+         lod_scale: float = typer.Option(1.0, "--lod-scale",
+                                         help="with --lod: every switch size times this (above 1: coarser levels "
+                                              "nearer, faster; 1/16 to 16)")) -> None:
     """Open SCENE in a window: fly camera (WASD + mouse), GUI for every pass and parameter, frame times."""
     from realtime.shadow import parse_cascades
     from realtime.viewer.app import ViewerOptions, format_stats, run_viewer
@@ -54,7 +57,7 @@ def view(scene: str = typer.Argument("tree-dense", help="scene name or path to a
                                      screenshot=screenshot, path=path, record_to=record_to,
                                      shadow_size=shadow_size, shadow_cascades=cascades, ao=ao, vsync=vsync,
                                      params=params,
-                                     params_save_to=params_save_to, lod=lod))
+                                     params_save_to=params_save_to, lod=lod, lod_scale=lod_scale))
     typer.echo(format_stats(stats))
 
 

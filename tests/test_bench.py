@@ -74,3 +74,15 @@ def test_bench_cli_rejects_unknown_experiment(tmp_path):
     res = subprocess.run([sys.executable, "-m", "comparison.cli", "bench", "-e", "flor", "--out",
                           str(tmp_path / "b.json")], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "floor" in res.stderr
+
+
+def test_bench_and_view_cli_check_lod_scale(tmp_path):
+    """``--lod-scale`` is checked before any work: a one-line error, exit 2, no report written."""
+    for args, needle in ((["bench", "--lod-scale", "0", "--out", str(tmp_path / "b.json")], "--lod-scale"),
+                         (["bench", "--lod-scale", "100", "--out", str(tmp_path / "b.json")], "at most 16"),
+                         (["view", "--lod-scale", "2", "--frames", "1"], "needs --lod")):
+        res = subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True,
+                             timeout=120)
+        lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+        assert res.returncode == 2 and len(lines) == 1 and needle in lines[0], res.stderr
+    assert not (tmp_path / "b.json").exists()

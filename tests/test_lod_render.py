@@ -72,3 +72,36 @@ def test_contrast_correction_lowers_the_leaf_colour_spread():
         spread[cc] = chroma.std()
     assert spread[True] < 0.95 * spread[False]
     np.testing.assert_allclose(imgs[True][..., 3], imgs[False][..., 3])   # same leaves, same coverage
+
+
+def test_lod_scale_moves_every_switch_and_coarsens_the_selection():
+    """``LodSettings.scaled`` (``--lod-scale``): every switch size times the factor, so from the same
+    camera each tree's level (fine level plus its cross-fade) never gets finer as the factor grows, and
+    the largest factor draws fewer triangles than full detail (a tree inside a fade band draws both of
+    its levels, so the count alone need not fall at every step)."""
+    import pytest
+
+    from scenes.errors import CanopyError
+
+    base = LodSettings(impostor=None)
+    k4 = base.scaled(4.0)
+    assert k4.switch_px == tuple(4.0 * x for x in base.switch_px) and k4.impostor_px == 4.0 * base.impostor_px
+    for bad in (0.0, -1.0, float("nan"), float("inf"), True, "2"):
+        with pytest.raises(CanopyError, match="level-of-detail scale"):
+            base.scaled(bad)
+    sc = _scene()
+    cam = sc.camera("far")
+    levels, triangles = [], []
+    for k in (0.25, 1.0, 4.0, 16.0, 64.0):
+        r = SceneRenderer(sc, options=RenderOptions(supersample=1, ao=False, ground=False, lod=base.scaled(k)))
+        try:
+            r.select_lod(cam, height_px=1080)
+            (lods,) = r.lods.values()
+            levels.append(lods.selection.fine + lods.selection.fade)
+            triangles.append(r.drawn_triangles)
+        finally:
+            r.release()
+    for a, b in zip(levels, levels[1:]):
+        assert np.all(b >= a), levels
+    assert levels[0].max() == 0.0 and levels[-1].min() > 0.0
+    assert triangles[-1] < triangles[0], triangles

@@ -15,6 +15,8 @@ Kusternig, A. (2009). Real-Time Rendering of Dynamic Vegetation. Diploma thesis,
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -24,7 +26,10 @@ from realtime.lod.select import LodSelection, LodSelector
 from realtime.lod.simplify import DEFAULT_LODS, LodLevel, LodSpec, lod_chain
 from scenes.errors import CanopyError
 
-__all__ = ["LodSettings", "AssetLods", "level_ao"]
+__all__ = ["LodSettings", "AssetLods", "level_ao", "LOD_SCALE_RANGE"]
+
+#: the command line's range of level-of-detail scales (``--lod-scale``; LodSettings.scaled takes any positive)
+LOD_SCALE_RANGE = (1.0 / 16.0, 16.0)
 
 
 @dataclass(frozen=True)
@@ -59,7 +64,12 @@ class LodSettings:
         return tuple(self.switch_px) + ((float(self.impostor_px),) if self.impostor is not None else ())
 
     def scaled(self, factor: float) -> "LodSettings":
-        """These settings with every switch size times ``factor`` (a display of another height)."""
+        """These settings with every switch size times ``factor``: a display of another height, or a
+        level-of-detail bias (above 1 the coarser levels and the impostors take over nearer the camera:
+        fewer triangles, less fidelity; ``canopy view --lod-scale``, ``canopy bench --lod-scale``)."""
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not math.isfinite(factor) \
+                or factor <= 0.0:
+            raise CanopyError(f"level-of-detail scale {factor!r}: a positive number (every switch size times it)")
         return replace(self, switch_px=tuple(float(x) * factor for x in self.switch_px),
                        impostor_px=float(self.impostor_px) * factor)
 

@@ -71,6 +71,8 @@ class ViewerOptions:
     params_save_to: Path | None = None
     #: levels of detail for the trees (realtime.lod.LodSettings defaults): forests at frame rate
     lod: bool = False
+    #: with ``lod``: every switch size times this (LodSettings.scaled; above 1 coarser, faster)
+    lod_scale: float = 1.0
 
 
 class Viewer:
@@ -102,7 +104,7 @@ class Viewer:
         if options.lod:
             from realtime.lod import LodSettings
 
-            self.render_options.lod = LodSettings()
+            self.render_options.lod = LodSettings().scaled(float(options.lod_scale))
         self.textures = texture_set_for(scene.leaf_textures, scene.base_dir)
         self.pipeline = None
         self._pipeline_size = None
@@ -426,7 +428,8 @@ def create_window(options: ViewerOptions):
 def check_viewer_options(options: ViewerOptions) -> ViewerOptions:
     """The viewer's options checked before a window opens (so a bad size is not blamed on the display)."""
     from realtime.shadow import ShadowSettings
-    from scenes.limits import MAX_FRAMES, MAX_IMAGE_SIDE, check_int, check_output_file
+    from realtime.lod import LOD_SCALE_RANGE
+    from scenes.limits import MAX_FRAMES, MAX_IMAGE_SIDE, check_float, check_int, check_output_file
 
     check_int(options.width, name="--width", minimum=1, maximum=MAX_IMAGE_SIDE, unit="pixels")
     check_int(options.height, name="--height", minimum=1, maximum=MAX_IMAGE_SIDE, unit="pixels")
@@ -444,6 +447,9 @@ def check_viewer_options(options: ViewerOptions) -> ViewerOptions:
     if not (options.record_interval > 0 and options.record_interval < 3600):
         raise CanopyError(f"--interval {options.record_interval}: choose a number of seconds in (0, 3600)")
     ShadowSettings(size=options.shadow_size, cascades=options.shadow_cascades).validate()
+    check_float(options.lod_scale, name="--lod-scale", minimum=LOD_SCALE_RANGE[0], maximum=LOD_SCALE_RANGE[1])
+    if options.lod_scale != 1.0 and not options.lod:
+        raise CanopyError(f"--lod-scale {options.lod_scale:g} needs --lod (levels of detail are off)")
     return options
 
 
