@@ -189,13 +189,20 @@ def sweep_configs(smoke: bool, animated: bool) -> list:
     nearer the camera), without the depth-first pass (``BenchConfig.depth_prepass``: the geometry drawn
     once less, hidden fragments shaded), with per-pass animation; the 100 trees with levels of detail."""
     _, grove, forest = target_configs(smoke, animated)
-    out = [replace(forest, name=f"1,000 trees, LOD x{k:g}", lod_scale=k) for k in (2.0, 4.0, 8.0)]
-    out += [replace(forest, name=f"1,000 trees, LOD x{k:g}, no depth pass", lod_scale=k, depth_prepass=False)
-            for k in (1.0, 4.0, 8.0)]
-    out += [replace(forest, name="1,000 trees, LOD x4, per-pass anim.", lod_scale=4.0, animation_mode="per-pass")]
+
+    def lod(k, **kw):
+        extra = ", no depth pass" if kw.get("depth_prepass") is False else \
+            (", per-pass anim." if kw.get("animation_mode") == "per-pass" else "")
+        return replace(forest, name=f"1,000 trees, LOD x{k:g}{extra}", lod_scale=k, **kw)
+
+    if smoke:   # the smoke run proves the two new switches only
+        return [lod(2.0), lod(1.0, depth_prepass=False)]
+    # the likeliest trades first: the time budget may cut the list short
+    out = [lod(4.0), lod(2.0), lod(8.0), lod(4.0, depth_prepass=False), lod(8.0, depth_prepass=False),
+           lod(1.0, depth_prepass=False), lod(4.0, animation_mode="per-pass")]
     out += [replace(grove, name=f"100 trees, LOD x{k:g}", lod=True, lod_scale=k) for k in (1.0, 2.0, 4.0)]
     out += [replace(grove, name="100 trees, LOD x2, no depth pass", lod=True, lod_scale=2.0, depth_prepass=False)]
-    return [out[0], out[3]] if smoke else out   # the smoke run proves the two new switches only
+    return out
 
 
 def run_sweep(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, budget_s: float,
@@ -377,9 +384,7 @@ def main(argv=None) -> int:
                                     f"animation {animated}, LOD in the renderer {env['lod_in_renderer']}")
     results = run_targets(out, tree=tree, smoke=smoke, frames=frames, warmup=warmup, budget_s=args.budget_s,
                           note=note, animated=animated)
-    stages = [("sweep", lambda: run_sweep(out, tree=tree, smoke=smoke, frames=2 if smoke else max(2, frames // 3),
-                                          warmup=1 if smoke else 5, budget_s=args.budget_s, animated=animated)),
-              ("profile-1-tree", lambda: profile_render(out, "1-tree", tree=tree, trees=1,
+    stages = [("profile-1-tree", lambda: profile_render(out, "1-tree", tree=tree, trees=1,
                                                         size=(96, 64) if smoke else (1024, 768), lod=False,
                                                         renders=4 if smoke else 200, animated=animated)),
               ("profile-1000-trees", lambda: profile_render(out, "1000-trees", tree=tree, trees=9 if smoke else 1000,
@@ -388,7 +393,9 @@ def main(argv=None) -> int:
                                                             scene_name="forest-9" if smoke else "forest-1000")),
               ("feedback", lambda: run_feedback(out, tree=tree, frames=4 if smoke else 60, warmup=1 if smoke else 10)),
               ("animation-modes", lambda: run_animation_modes(out, tree=tree, smoke=smoke, frames=2 if smoke else 40,
-                                                              warmup=1 if smoke else 8, budget_s=args.budget_s))]
+                                                              warmup=1 if smoke else 8, budget_s=args.budget_s)),
+              ("sweep", lambda: run_sweep(out, tree=tree, smoke=smoke, frames=2 if smoke else max(2, frames // 3),
+                                          warmup=1 if smoke else 5, budget_s=args.budget_s, animated=animated))]
     for name, stage in stages:
         if time.perf_counter() - T0 > args.budget_s:
             log(f"time budget spent: {name} skipped")
