@@ -360,6 +360,7 @@ class SceneRenderer:
         bound_margin = 1.15 if options.animation is not None else 1.0
         self.meshes: list[MeshDraw] = []
         self.instance_data = []   # per asset: (matrices N x 4 x 4, object-space sphere centre, radius)
+        self._world_spheres: dict[int, tuple[np.ndarray, np.ndarray]] = {}   # per asset: centres, radii (_visible)
         self.visible_buffers = []  # per asset: instance buffer the culled colour pass fills each frame
         self.drawn_instances = 0
         self.animations: dict[int, object] = {}
@@ -955,14 +956,17 @@ class SceneRenderer:
     def _visible(self, a_index: int, view_proj: np.ndarray) -> np.ndarray:
         """Indices of the asset's instances whose world bounding sphere touches the frustum (planes
         from the rows of the clip matrix, Gribb & Hartmann 2001)."""
-        matrices, centre, radius = self.instance_data[a_index]
+        spheres = self._world_spheres.get(a_index)
+        if spheres is None:   # the instances do not move: their world spheres once
+            matrices, centre, radius = self.instance_data[a_index]
+            spheres = self._world_spheres[a_index] = (matrices[:, :3, :3] @ centre + matrices[:, :3, 3],
+                                                      radius * np.linalg.norm(matrices[:, :3, 0], axis=1))
+        centres, radii = spheres
         m = view_proj
         planes = np.stack([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[3] + m[2], m[3] - m[2]])
         planes /= np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
-        centres = matrices[:, :3, :3] @ centre + matrices[:, :3, 3]
-        scales = np.linalg.norm(matrices[:, :3, 0], axis=1)
         dist = centres @ planes[:, :3].T + planes[:, 3]
-        return np.flatnonzero(np.all(dist >= -(radius * scales)[:, None], axis=1))
+        return np.flatnonzero(np.all(dist >= -radii[:, None], axis=1))
 
     def draw(self, camera, *, shadows: bool = True, window: tuple[float, float, float, float] | None = None,
              depth_prepassed: bool = False) -> None:

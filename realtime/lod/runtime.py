@@ -158,9 +158,5 @@ class AssetLods:
 def _dithered_draws(sel: LodSelection, n_levels: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per level: the instances it draws and their ``lib/lod_dither.glsl`` values (0: whole; ``+t``:
     the finer level fading out; ``-t``: the coarser one fading in)."""
-    out = []
-    for k, (idx, cov) in enumerate(sel.draws(n_levels)):
-        own = sel.fine[idx] == k
-        dither = np.where(cov >= 1.0, 0.0, np.where(own, 1.0 - cov, -cov))
-        out.append((idx, dither.astype(np.float32)))
-    return out
+    return [(idx, np.where(cov >= 1.0, 0.0, np.where(own, 1.0 - cov, -cov)).astype(np.float32))
+            for idx, cov, own in sel.level_draws(n_levels)]

@@ -56,7 +56,11 @@ def select_levels(sizes: np.ndarray, switch_px, *, hysteresis: float = 0.1,
     s = _check_switch(switch_px)
     if not 0.0 <= hysteresis < 1.0:
         raise CanopyError(f"LOD hysteresis {hysteresis}: use a fraction in [0, 1)")
-    sizes = np.asarray(sizes, np.float64)
+    return _select_levels(np.asarray(sizes, np.float64), s, hysteresis, previous)
+
+
+def _select_levels(sizes: np.ndarray, s: np.ndarray, hysteresis: float, previous) -> np.ndarray:
+    """:func:`select_levels` of checked inputs (the per-frame path of :class:`LodSelector`)."""
     if previous is None:
         return np.sum(sizes[:, None] < s[None, :], axis=1).astype(np.int32)
     coarse = np.sum(sizes[:, None] < s[None, :] * (1.0 - hysteresis), axis=1)   # the fewest switches passed
@@ -73,7 +77,11 @@ def fade_weights(sizes: np.ndarray, switch_px, *, band: float = 0.2) -> tuple[np
     if np.any(s[1:] * (1.0 + band) >= s[:-1] * (1.0 - band)):
         raise CanopyError(f"LOD switch sizes {s.tolist()} with fade band {band}: the bands overlap; "
                           f"space the sizes further apart or narrow the band")
-    sizes = np.asarray(sizes, np.float64)
+    return _fade_weights(np.asarray(sizes, np.float64), s, band)
+
+
+def _fade_weights(sizes: np.ndarray, s: np.ndarray, band: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`fade_weights` of checked inputs (the per-frame path of :class:`LodSelector`)."""
     fine = np.sum(sizes[:, None] < s[None, :] * (1.0 + band), axis=1)   # levels whose band top is above the size
     fade = np.zeros(len(sizes))
     inband = fine > 0
@@ -101,14 +109,23 @@ class LodSelection:
     def draws(self, n_levels: int) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per level: (instance indices, coverage of that level) for instanced draws; an instance in a
         cross-fade appears under both its levels, with coverages summing to 1."""
-        out = []
-        for k in range(n_levels):
-            own = np.flatnonzero(self.fine == k)
-            incoming = np.flatnonzero((self.fine == k - 1) & (self.fade > 0.0)) if k > 0 else np.zeros(0, np.int64)
-            idx = np.concatenate([own, incoming])
-            cov = np.concatenate([1.0 - self.fade[own], self.fade[incoming]])
-            out.append((idx, cov))
-        return out
+        return [(idx, cov) for idx, cov, _ in self.level_draws(n_levels)]
+
+    def level_draws(self, n_levels: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per level: (instance indices, coverages, own) as :meth:`draws`, ``own`` True where the level is
+        the instance's ``fine`` one (False: the coarser level fading in). Within a level the instances
+        at their own level come first, then those fading in, each in index order. One stable sort by
+        level for all of them (the per-frame path: no loop over levels of array work)."""
+        n = len(self.fine)
+        incoming = np.flatnonzero(self.fade > 0.0)
+        idx = np.concatenate([np.arange(n, dtype=np.int64), incoming])
+        level = np.concatenate([self.fine, self.fine[incoming] + 1])
+        cov = np.concatenate([1.0 - self.fade, self.fade[incoming]])
+        own = np.arange(len(idx)) < n
+        order = np.argsort(level, kind="stable")
+        bounds = np.searchsorted(level[order], np.arange(n_levels + 1), side="left")
+        idx, cov, own = idx[order], cov[order], own[order]
+        return [(idx[a:b], cov[a:b], own[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
 
     def shadow_levels(self, offset: int, n_levels: int) -> np.ndarray:
         """The level each instance's shadow caster draws: ``offset`` coarser than its level."""
@@ -136,6 +153,7 @@ class LodSelector:
     def update(self, camera, *, height_px: int) -> LodSelection:
         sizes = projected_size_px(self.centres, self.radii, camera.position, fov_y_deg=camera.fov_y_deg,
                                   height_px=height_px)
-        self.levels = select_levels(sizes, self.switch_px, hysteresis=self.hysteresis, previous=self.levels)
-        fine, fade = fade_weights(sizes, self.switch_px, band=self.band)
+        # checked once in __init__: the per-frame path skips the checks
+        self.levels = _select_levels(sizes, self.switch_px, self.hysteresis, self.levels)
+        fine, fade = _fade_weights(sizes, self.switch_px, self.band)
         return LodSelection(self.levels.copy(), fine, fade)
