@@ -217,3 +217,24 @@ def test_bad_lod_settings_are_one_line_errors(kw, needle):
     with pytest.raises(CanopyError, match=needle) as err:
         RenderOptions(lod=LodSettings(**kw)).validate()
     assert "\n" not in str(err.value)
+
+
+def test_level_draws_match_a_per_level_brute_force():
+    """``LodSelection.level_draws`` (one stable sort) against the definition level by level: level k
+    draws the instances whose fine level is k at coverage 1 - fade, then those fading in from k - 1 at
+    coverage fade, each group in index order; nothing past the last level."""
+    from realtime.lod.select import LodSelection
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        n, levels = int(rng.integers(0, 40)), int(rng.integers(1, 6))
+        fine = rng.integers(0, levels, n).astype(np.int32)
+        fade = np.where(rng.random(n) < 0.4, rng.random(n), 0.0)
+        got = LodSelection(fine.copy(), fine, fade).level_draws(levels)
+        assert len(got) == levels
+        for k, (idx, cov, own) in enumerate(got):
+            mine = [i for i in range(n) if fine[i] == k]
+            incoming = [i for i in range(n) if k > 0 and fine[i] == k - 1 and fade[i] > 0.0]
+            assert idx.tolist() == mine + incoming
+            assert cov.tolist() == [1.0 - fade[i] for i in mine] + [fade[i] for i in incoming]
+            assert own.tolist() == [True] * len(mine) + [False] * len(incoming)
