@@ -146,13 +146,33 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def bench_one(cfg, *, tree: str, frames: int, warmup: int, budget_s: float, floor: bool) -> tuple[dict, dict]:
+    """One configuration through ``run_bench`` with timers: ``(result, report metadata)``, or a
+    ``{"name", "skipped"}`` result (and no metadata) when the time budget is spent or it fails, so the
+    other configurations still run."""
+    from realtime.bench import run_bench
+
+    if time.perf_counter() - T0 > budget_s:
+        log(f"time budget spent: {cfg.name} skipped")
+        return {"name": cfg.name, "skipped": "time budget"}, {}
+    log(f"{cfg.experiment}: {cfg.name} ({cfg.trees} trees, {cfg.width}x{cfg.height}, {frames} frames)")
+    try:
+        report = run_bench(tree=tree, configs=[cfg], frames=frames, warmup=warmup, timers=True, floor=floor)
+    except Exception as exc:   # noqa: BLE001 - keep the other configurations
+        log(f"  FAILED: {type(exc).__name__}: {exc}")
+        return {"name": cfg.name, "skipped": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}, {}
+    r = report["results"][0]
+    log(f"  throughput {r['throughput_ms']:.2f} ms, latency {r['latency_ms']:.2f} ms, CPU {r['cpu_ms']:.2f} ms, "
+        f"{r['triangles']} triangles" + (f", floor {r['floor']['throughput_ms']:.2f} ms ({r['ratio_to_floor']:.2f} x)"
+                                         if floor else ""))
+    return r, {k: v for k, v in report.items() if k != "results"}
+
+
 def run_targets(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, budget_s: float, note: str,
                 animated: bool, without_lod: bool = False, results: list[dict] | None = None) -> list[dict]:
     """The three targets (or, with ``without_lod``, the 1,000 trees at full detail, appended to
     ``results``), recorded (results.json, summary.txt) after each configuration."""
-    from realtime.bench import run_bench
-
-    results, report = (results if results is not None else []), None
+    results = results if results is not None else []
     configs = target_configs(smoke, animated)
     # the biggest case with fewer frames: it is the slowest by far
     per_config_frames = [frames, frames, max(2, frames // 3)]
@@ -160,25 +180,11 @@ def run_targets(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, 
         configs, per_config_frames = [replace(configs[2], name="1,000 trees without LOD", lod=False)], \
             [max(2, frames // 6)]
     for cfg, n in zip(configs, per_config_frames):
-        if time.perf_counter() - T0 > budget_s:
-            log(f"time budget spent: {cfg.name} skipped")
-            results.append({"name": cfg.name, "skipped": "time budget"})
-            continue
-        log(f"target: {cfg.name} ({cfg.trees} trees, {cfg.width}x{cfg.height}, {n} frames)")
-        try:
-            report = run_bench(tree=tree, configs=[cfg], frames=n, warmup=warmup, timers=True, floor=True)
-            r = report["results"][0]
-            if note:
-                r["note"] = "; ".join(x for x in (r.get("note"), note) if x)
-            results.append(r)
-            log(f"  throughput {r['throughput_ms']:.2f} ms, latency {r['latency_ms']:.2f} ms, CPU {r['cpu_ms']:.2f} ms, "
-                f"floor {r['floor']['throughput_ms']:.2f} ms ({r['ratio_to_floor']:.2f} x)")
-        except Exception as exc:   # noqa: BLE001 - keep the other configurations
-            log(f"  FAILED: {type(exc).__name__}: {exc}")
-            results.append({"name": cfg.name, "skipped": f"{type(exc).__name__}: {exc}",
-                            "traceback": traceback.format_exc()})
-        if report is not None:
-            _REPORT_META.update({k: v for k, v in report.items() if k != "results"})
+        r, meta = bench_one(cfg, tree=tree, frames=n, warmup=warmup, budget_s=budget_s, floor=True)
+        if note and not r.get("skipped"):
+            r["note"] = "; ".join(x for x in (r.get("note"), note) if x)
+        results.append(r)
+        _REPORT_META.update(meta)
         record(out, "targets", {**_REPORT_META, "targets_ms": TARGETS, "results": results}, table(results))
     return results
 
@@ -208,27 +214,12 @@ def sweep_configs(smoke: bool, animated: bool) -> list:
 def run_sweep(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, budget_s: float,
               animated: bool) -> None:
     """:func:`sweep_configs`, recorded after each configuration (``sweep`` in results.json)."""
-    from realtime.bench import run_bench
-
     results, meta = [], {}
     for cfg in sweep_configs(smoke, animated):
-        if time.perf_counter() - T0 > budget_s:
-            log(f"time budget spent: {cfg.name} skipped")
-            results.append({"name": cfg.name, "skipped": "time budget"})
-            continue
-        log(f"sweep: {cfg.name}")
-        try:
-            report = run_bench(tree=tree, configs=[cfg], frames=frames, warmup=warmup, timers=True, floor=True)
-        except Exception as exc:   # noqa: BLE001 - keep the other configurations
-            log(f"  FAILED: {type(exc).__name__}: {exc}")
-            results.append({"name": cfg.name, "skipped": f"{type(exc).__name__}: {exc}"})
-            continue
-        meta = {k: v for k, v in report.items() if k != "results"}
-        r = report["results"][0]
+        r, m = bench_one(cfg, tree=tree, frames=frames, warmup=warmup, budget_s=budget_s, floor=True)
         results.append(r)
-        log(f"  throughput {r['throughput_ms']:.2f} ms, {r['triangles']} triangles")
+        meta = m or meta
         record(out, "sweep", {**meta, "results": results}, table(results))
-    record(out, "sweep", {**meta, "results": results}, table(results))
 
 
 def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[int, int], lod: bool, renders: int,
@@ -299,7 +290,7 @@ def run_feedback(out: Path, *, tree: str, frames: int, warmup: int) -> None:
 
 
 def run_animation_modes(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, budget_s: float) -> None:
-    from realtime.bench import BenchConfig, run_bench
+    from realtime.bench import BenchConfig
 
     sizes = [(1, 96, 64), (4, 128, 72)] if smoke else [(1, 1024, 768), (100, 1920, 1080)]
     configs = [BenchConfig("animation", f"{n} trees {label}", trees=n, width=w, height=h, animated=animated,
@@ -310,21 +301,11 @@ def run_animation_modes(out: Path, *, tree: str, smoke: bool, frames: int, warmu
                                                       ("per-pass", True, "per-pass", 1))]
     results, meta = [], {}
     for cfg in configs:
-        if time.perf_counter() - T0 > budget_s:
-            log(f"time budget spent: {cfg.name} skipped")
-            results.append({"name": cfg.name, "skipped": "time budget"})
-            continue
-        log(f"animation mode: {cfg.name}")
-        try:
-            report = run_bench(tree=tree, configs=[cfg], frames=frames, warmup=warmup, timers=True)
-        except Exception as exc:   # noqa: BLE001
-            log(f"  FAILED: {type(exc).__name__}: {exc}")
-            results.append({"name": cfg.name, "skipped": f"{type(exc).__name__}: {exc}"})
-            continue
-        meta = {k: v for k, v in report.items() if k != "results"}
-        r = report["results"][0]
+        r, m = bench_one(cfg, tree=tree, frames=frames, warmup=warmup, budget_s=budget_s, floor=False)
         results.append(r)
-        log(f"  throughput {r['throughput_ms']:.2f} ms, GPU animation pass {r['gpu_ms'].get('animation', 0.0):.3f} ms")
+        meta = m or meta
+        if not r.get("skipped"):
+            log(f"  GPU animation pass {r['gpu_ms'].get('animation', 0.0):.3f} ms")
         record(out, "animation_modes", {**meta, "results": results})
     lines = [f"{'configuration':28s} {'thru ms':>8s} {'lat ms':>8s} {'CPU ms':>7s} {'GPU ms':>8s} {'anim':>7s} "
              f"{'shadow':>7s} {'depth':>7s} {'color':>7s}"]
