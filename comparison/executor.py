@@ -42,7 +42,8 @@ import numpy as np
 from scenes.errors import CanopyError
 
 __all__ = ["RenderTask", "Executor", "InProcess", "DaskExecutor", "open_executor", "check_executor_options",
-           "canopy_version", "check_worker_versions", "run_task", "task_digest", "CONNECT_TIMEOUT_S", "MAX_WORKERS", "VersionMismatch"]
+           "canopy_version", "check_worker_versions", "run_task", "task_digest", "CONNECT_TIMEOUT_S", "MAX_WORKERS",
+           "VersionMismatch"]
 
 #: a scheduler that does not answer within this many seconds is reported unreachable
 CONNECT_TIMEOUT_S = 5.0

@@ -609,9 +609,9 @@ class SceneRenderer:
     def set_params(self, params) -> set[str]:
         """Switch to new :class:`realtime.params.ShadingParams` on the live renderer (the tuner and the
         viewer do, between frames): uniforms at the next :meth:`draw`, the shadow bias and radius at the
-        next :meth:`render_shadows`; the AO vertex colours (and the impostors baked from them) are re-written
-        when a bounce albedo changed and the HL2 maps re-uploaded when the sigma scale did (both bakes cached by content). Returns the
-        bakes that changed ("ao", "hl2")."""
+        next :meth:`render_shadows`; the AO vertex colours (and the impostors baked from them) are
+        re-written when a bounce albedo changed and the HL2 maps re-uploaded when the sigma scale did
+        (both bakes cached by content). Returns the bakes that changed ("ao", "hl2")."""
         from realtime.params import ShadingParams, rebake_kinds
 
         if not isinstance(params, ShadingParams):
@@ -1035,26 +1035,29 @@ class SceneRenderer:
         fbo = self.ctx.fbo
         if depth_prepassed:
             fbo.depth_mask = False
-        for k, d in enumerate(self.meshes):
-            prog = self.leaf_prog if d.is_leaf else self.bark_prog
-            lod = (d.asset_index, d.level) in self._lod_counts
-            count = self._count(d, shadow=False) if lod else visible.get(d.asset_index, d.instance_count)
-            if count == 0:
-                continue
-            if d.is_leaf:   # the level's contrast correction (lib/lod_dither.glsl; 0 for the full leaves)
-                self._writers[prog.glo].set("u_lod_flatten", self._lod_flatten(d))
-            self.vao(prog, k, culled=not lod and count < d.instance_count).render(moderngl.TRIANGLES, instances=count)
-        if self.impostors is not None:
-            w = self.impostors.writers["color"]
-            self.shadow.bind(self.impostors.program("color"), writer=w)
-            if not shadows:
-                w.set("u_shadow_filter", 0)
-            # the leaf programs' uniforms of this frame (sky, translucency switch, shading parameters); the
-            # names the impostor program lacks are skipped
-            self.impostors.draw("color", self._impostor_draws(shadow=False), view_proj=view_proj, time=self.time,
-                                eye=camera.position, uniforms=uniforms)
-        if depth_prepassed:
-            fbo.depth_mask = True
+        try:
+            for k, d in enumerate(self.meshes):
+                prog = self.leaf_prog if d.is_leaf else self.bark_prog
+                lod = (d.asset_index, d.level) in self._lod_counts
+                count = self._count(d, shadow=False) if lod else visible.get(d.asset_index, d.instance_count)
+                if count == 0:
+                    continue
+                if d.is_leaf:   # the level's contrast correction (lib/lod_dither.glsl; 0 for the full leaves)
+                    self._writers[prog.glo].set("u_lod_flatten", self._lod_flatten(d))
+                vao = self.vao(prog, k, culled=not lod and count < d.instance_count)
+                vao.render(moderngl.TRIANGLES, instances=count)
+            if self.impostors is not None:
+                w = self.impostors.writers["color"]
+                self.shadow.bind(self.impostors.program("color"), writer=w)
+                if not shadows:
+                    w.set("u_shadow_filter", 0)
+                # the leaf programs' uniforms of this frame (sky, translucency switch, shading parameters); the
+                # names the impostor program lacks are skipped
+                self.impostors.draw("color", self._impostor_draws(shadow=False), view_proj=view_proj, time=self.time,
+                                    eye=camera.position, uniforms=uniforms)
+        finally:
+            if depth_prepassed:
+                fbo.depth_mask = True
         if self.ground is not None:     # last: it rebinds the bark units and the bark's colour uniforms
             self.ground.draw(self.bark_prog, BARK_UNITS, writer=self._writers[self.bark_prog.glo])
         self.drawn_instances = sum(visible.get(a, len(m)) for a, (m, _, _) in enumerate(self.instance_data)

@@ -38,9 +38,8 @@ import numpy as np
 
 from scenes.errors import CanopyError
 
-__all__ = ["prefilter_sky", "specular_albedo_table", "sky_specular", "sky_specular_maps", "lobe_weight", "lobe_weight_cos",
-           "latlong_lookup",
-           "TABLE_SIZE"]
+__all__ = ["prefilter_sky", "specular_albedo_table", "sky_specular", "sky_specular_maps", "lobe_weight",
+           "lobe_weight_cos", "latlong_lookup", "TABLE_SIZE"]
 
 #: entries of the directional-albedo table over mu_v in [0, 1] (``(i + 0.5) / TABLE_SIZE``)
 TABLE_SIZE = 32
