@@ -16,7 +16,6 @@ Kusternig, A. (2009). Real-Time Rendering of Dynamic Vegetation. Diploma thesis,
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, replace
 
 import numpy as np
