@@ -140,8 +140,8 @@ class ImpostorDraws:
             anim = self.animations.get(a_index)
             if anim is not None:
                 anim.bind(prog, leaves=False, time=time)
-                count, columns = self.sway[a_index]
-                w.set("u_sway_count", count)
-                if count:
+                n_sway, columns = self.sway[a_index]
+                w.set("u_sway_count", n_sway)
+                if n_sway:
                     w.set("u_sway_branch", columns)
             self._vao(name, a_index, instances, dither).render(moderngl.TRIANGLES, instances=int(count))

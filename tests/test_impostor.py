@@ -257,3 +257,31 @@ def test_set_params_rebakes_the_impostors_from_the_new_ao():
     finally:
         live.release()
         fresh.release()
+
+
+def test_swaying_impostors_draw_every_instance():
+    """An animated impostor draw is one instanced call over the level's instances, however many
+    first-level branches the card follows: a 6 x 6 grove (36 cards, more than the 32 branches a card
+    can follow) under no wind covers what the static cards cover, and the renderer counts 36 cards."""
+    from realtime.animation import AnimationParams
+    from realtime.forward import RenderOptions, SceneRenderer, render_scene
+    from scenes.catalogue import grove
+    from scenes.scene import Camera
+
+    sc = grove(6)
+    cams = dict(sc.cameras)
+    cams["far"] = Camera(**{**cams["far"].__dict__, "width": 96, "height": 96})
+    sc = replace(sc, cameras=cams)
+    still = AnimationParams(wind=(0.0, 0.0, 0.0), wind_strength=0.0, time=0.0)
+    opts = dict(supersample=1, ground=False, ao=False, lod=ALL_IMPOSTOR)
+    r = SceneRenderer(sc, options=RenderOptions(animation=still, **opts))
+    try:
+        r.select_lod(sc.camera("far"), height_px=96)
+        assert r.drawn_triangles == 36 * r.impostors.card_triangles
+    finally:
+        r.release()
+    static = render_scene(sc, options=RenderOptions(**opts))
+    animated = render_scene(sc, options=RenderOptions(animation=still, **opts))
+    cov_static, cov_animated = static[..., 3].mean(), animated[..., 3].mean()
+    assert cov_static > 0.05
+    assert abs(cov_animated - cov_static) < 0.02 * cov_static, (cov_static, cov_animated)
