@@ -241,18 +241,15 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
     configs = [c for c in bench_configs(experiments=experiments, tree_counts=tuple(n for n in (1, 4, 16, 100) if n <= max_trees),
                                         lod_tree_counts=tuple(n for n in (100, 1000) if n <= max_trees) or (max_trees,))
                if c.trees <= max_trees]
-    if lod_scale != 1.0:
-        from dataclasses import replace as _replace
+    from dataclasses import replace as _replace
 
-        configs = [_replace(c, lod_scale=lod_scale) if c.lod else c for c in configs]
+    configs = [_replace(c, lod_scale=lod_scale) if c.lod else c for c in configs]
     if size:
         try:
             w, h = (int(x) for x in size.lower().split("x"))
         except ValueError:
             raise CanopyError(f"--size {size!r}: write WIDTHxHEIGHT, e.g. 320x240") from None
         w, h = check_image_size(w, h, name="--size", max_side=MAX_FRAMEBUFFER, fix="give a smaller --size")
-        from dataclasses import replace as _replace
-
         configs = [_replace(c, width=w, height=h) for c in configs]
     with Progress(transient=True, console=Console(stderr=True)) as bar:
         task = bar.add_task("bench", total=len(configs))

@@ -264,7 +264,7 @@ def bench_render_options(cfg: BenchConfig, params) -> RenderOptions:
     if cfg.lod and lod_available():
         from realtime.lod import LodSettings
 
-        extra["lod"] = LodSettings().scaled(cfg.lod_scale) if cfg.lod_scale != 1.0 else LodSettings()
+        extra["lod"] = LodSettings().scaled(cfg.lod_scale)
     return RenderOptions(supersample=1, shading=cfg.shading, params=params, shadows=ShadowSettings(size=cfg.shadow_size,
                                                                                           cascades=cfg.cascades),
                          animation=animation, animation_mode=cfg.animation_mode,
