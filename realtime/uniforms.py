@@ -44,6 +44,10 @@ class UniformWriter:
         self._last[name] = value
 
     def update(self, values: dict) -> None:
+        """:meth:`set` of every item; a dictionary whose every item the program already holds is one
+        comparison of item views (a frame's common case: nothing changed)."""
+        if values.items() <= self._last.items():
+            return
         for name, value in values.items():
             self.set(name, value)
 

@@ -17,7 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from realtime.animation.feedback import TEXTURE_UNITS, FeedbackAnimator, set_uniforms, upload_textures
+from realtime.animation.feedback import TEXTURE_UNITS, FeedbackAnimator, upload_textures
 from realtime.animation.hierarchy import AnimationData, animation_data_key, compute_animation_data
 from realtime.animation.motion import MotionTextures, motion_textures
 from realtime.animation.transform import AnimationParams
@@ -59,6 +59,10 @@ class TreeAnimation:
         self.textures = upload_textures(ctx, self.data, self.motion)
         self._feedback: FeedbackAnimator | None = None
         self._writers: dict = {}   # program glo -> realtime.uniforms.UniformWriter
+        #: the static uniforms (AnimationParams.static_uniforms) of the parameter set they were computed
+        #: for, and per program the dictionary last written into it (bind)
+        self._static: tuple[AnimationParams | None, dict] = (None, {})
+        self._static_written: dict = {}
 
     def set_params(self, params: AnimationParams | None) -> None:
         """Use ``params`` (wind, amplitudes, ...); per-level frequencies and the leaf size left at the
@@ -82,13 +86,25 @@ class TreeAnimation:
 
     def bind(self, program, *, leaves: bool, time: float) -> None:
         """Uniforms and samplers of ``animate.glsl`` on ``program`` for a frame at ``time`` (s); only
-        the uniforms that changed since the last bind are written."""
+        the uniforms that changed since the last bind are written.
+
+        The uniforms other than the time are derived once per parameter set (:attr:`params` is replaced,
+        never edited in place: :meth:`set_params`) and written into a program only when that set is new
+        to it, so a frame's binds (one per animated mesh and pass) cost two uniform checks each."""
         from realtime.uniforms import UniformWriter
 
         writer = self._writers.get(program.glo)
         if writer is None:
             writer = self._writers[program.glo] = UniformWriter(program)
-        set_uniforms(program, self.params.at(time), self.motion, writer=writer)
+        of, static = self._static
+        if of is not self.params:
+            static = self.params.static_uniforms(self.motion)
+            self._static = (self.params, static)
+        if self._static_written.get(program.glo) is not static:
+            writer.update(static)
+            writer.update(TEXTURE_UNITS)
+            self._static_written[program.glo] = static
+        writer.set("u_time", float(time))
         writer.set("u_leaf_pass", int(leaves))
         for name, unit in TEXTURE_UNITS.items():
             self.textures[name].use(location=unit)

@@ -141,9 +141,14 @@ class AnimationParams:
 
     def uniforms(self, motion: MotionTextures) -> dict:
         """GLSL uniform name -> value (floats / tuples), including the derived ones."""
+        return {"u_time": float(self.time), **self.static_uniforms(motion)}
+
+    def static_uniforms(self, motion: MotionTextures) -> dict:
+        """:meth:`uniforms` without ``u_time``: what stays put from frame to frame while the parameters
+        do (the renderer computes it once per parameter set, :meth:`realtime.animation.runtime.TreeAnimation.bind`)."""
         self.validate()
         return {
-            "u_time": float(self.time), "u_phase": float(self.phase),
+            "u_phase": float(self.phase),
             "u_amplitude": tuple(float(v) for v in self.amplitude),
             "u_speed": tuple(float(v) for v in motion.speed(self.frequency)),
             "u_wind": tuple(float(v) for v in self.wind), "u_wind_strength": float(self.wind_strength),
