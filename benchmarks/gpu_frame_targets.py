@@ -18,7 +18,9 @@ five with ``errors``, since the device returns at most 8 files from its output f
    latency, CPU time of ``Pipeline.render`` and GPU timer queries per pass, each with its floor
    (``realtime.bench``); then, if time is left, the 1,000 trees without LOD.
    Then ``sweep`` (:func:`sweep_configs`): LOD switch sizes x2 to x8, no depth-first pass, per-pass
-   animation, the 100 trees with LOD: the trades the targets may need.
+   animation, the 100 trees with LOD: the trades the targets may need. Then ``diagnose``
+   (:func:`diagnose_configs`): from the forest at x4, one shadow or impostor change at a time.
+   ``--stages`` runs some of the stages after the targets only (a second, shorter device call).
 3. ``profile-1-tree.txt``, ``profile-1000-trees.txt`` (files of their own): cProfile of ``Pipeline.render`` (frames in
    flight, no timers), top 25 by cumulative time.
 4. ``feedback``: the transform-feedback variants
@@ -51,6 +53,8 @@ T0 = time.perf_counter()
 
 #: the issue's targets (throughput, ms): one tree also passes within 1.5 x of its floor
 TARGETS = {"thesis reference (1 tree)": 1.0, "100 trees": 8.0, "1,000 trees with LOD": 16.7}
+#: the stages after the targets, in the order they run (``--stages`` picks some)
+STAGES = ("profile-1-tree", "profile-1000-trees", "feedback", "animation-modes", "sweep", "diagnose", "without-lod")
 #: the GL strings and settings of the last bench report (targets.json carries them)
 _REPORT_META: dict = {}
 
@@ -211,15 +215,36 @@ def sweep_configs(smoke: bool, animated: bool) -> list:
     return out
 
 
-def run_sweep(out: Path, *, tree: str, smoke: bool, frames: int, warmup: int, budget_s: float,
-              animated: bool) -> None:
-    """:func:`sweep_configs`, recorded after each configuration (``sweep`` in results.json)."""
+def diagnose_configs(smoke: bool, animated: bool) -> list:
+    """Where the forest's frame goes beyond its floor, one change at a time from the 1,000 trees at
+    LOD x4 without the depth-first pass (the fastest of the first GPU run's sweep, 2026-12-23): fewer
+    cascades, smaller maps, a coarser shadow level, no impostors (the coarsest geometric level to the
+    horizon), then those shadow trades together at x4 and x2."""
+    _, _, forest = target_configs(smoke, animated)
+    base = replace(forest, lod_scale=2.0 if smoke else 4.0, depth_prepass=False)
+
+    def cfg(label, **kw):
+        return replace(base, name=f"forest x{kw.get('lod_scale', base.lod_scale):g} {label}", **kw)
+
+    if smoke:
+        return [cfg("2 cascades, 1024, shadow +2", cascades=2, shadow_size=1024, shadow_lod_offset=2),
+                cfg("no impostors", impostors=False)]
+    return [cfg("(base)"), cfg("2 cascades", cascades=2), cfg("shadow 1024", shadow_size=1024),
+            cfg("shadow +2 levels", shadow_lod_offset=2), cfg("no impostors", impostors=False),
+            cfg("2 cascades, 1024, shadow +2", cascades=2, shadow_size=1024, shadow_lod_offset=2),
+            cfg("2 cascades, 1024, shadow +2", cascades=2, shadow_size=1024, shadow_lod_offset=2, lod_scale=2.0),
+            cfg("1 cascade, 1024, shadow +2", cascades=1, shadow_size=1024, shadow_lod_offset=2)]
+
+
+def run_configs(out: Path, section: str, configs: list, *, tree: str, frames: int, warmup: int,
+                budget_s: float) -> None:
+    """``configs`` one by one, each with its floor, recorded after each (``section`` in results.json)."""
     results, meta = [], {}
-    for cfg in sweep_configs(smoke, animated):
+    for cfg in configs:
         r, m = bench_one(cfg, tree=tree, frames=frames, warmup=warmup, budget_s=budget_s, floor=True)
         results.append(r)
         meta = m or meta
-        record(out, "sweep", {**meta, "results": results}, table(results))
+        record(out, section, {**meta, "results": results}, table(results))
 
 
 def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[int, int], lod: bool, renders: int,
@@ -346,7 +371,15 @@ def main(argv=None) -> int:
     ap.add_argument("--smoke", action="store_true", help="tiny sizes and frame counts (a CPU machine's end-to-end check)")
     ap.add_argument("--budget-s", type=float, default=420.0, help="start no new stage after this many seconds")
     ap.add_argument("--frames", type=int, default=None, help="timed frames per way of timing (default 60; smoke 2)")
+    ap.add_argument("--stages", default=None,
+                    help="comma-separated stages after the targets (default all): profile-1-tree, "
+                         "profile-1000-trees, feedback, animation-modes, sweep, diagnose, without-lod")
     args = ap.parse_args(argv)
+    if args.stages is not None:
+        args.stages = {x.strip() for x in args.stages.split(",") if x.strip()}
+        unknown = args.stages - set(STAGES)
+        if unknown:
+            ap.error(f"--stages: unknown {', '.join(sorted(unknown))}; choose from {', '.join(STAGES)}")
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     smoke = args.smoke
@@ -375,9 +408,15 @@ def main(argv=None) -> int:
               ("feedback", lambda: run_feedback(out, tree=tree, frames=4 if smoke else 60, warmup=1 if smoke else 10)),
               ("animation-modes", lambda: run_animation_modes(out, tree=tree, smoke=smoke, frames=2 if smoke else 40,
                                                               warmup=1 if smoke else 8, budget_s=args.budget_s)),
-              ("sweep", lambda: run_sweep(out, tree=tree, smoke=smoke, frames=2 if smoke else max(2, frames // 3),
-                                          warmup=1 if smoke else 5, budget_s=args.budget_s, animated=animated))]
+              ("sweep", lambda: run_configs(out, "sweep", sweep_configs(smoke, animated), tree=tree,
+                                            frames=2 if smoke else max(2, frames // 3), warmup=1 if smoke else 5,
+                                            budget_s=args.budget_s)),
+              ("diagnose", lambda: run_configs(out, "diagnose", diagnose_configs(smoke, animated), tree=tree,
+                                               frames=2 if smoke else max(2, frames // 3), warmup=1 if smoke else 5,
+                                               budget_s=args.budget_s))]
     for name, stage in stages:
+        if args.stages is not None and name not in args.stages:
+            continue
         if time.perf_counter() - T0 > args.budget_s:
             log(f"time budget spent: {name} skipped")
             continue
@@ -390,7 +429,7 @@ def main(argv=None) -> int:
             log(f"{name} FAILED: {type(exc).__name__}: {exc}")
             errors = {**_STATE["json"].get("errors", {}), name: traceback.format_exc()}
             record(out, "errors", errors, "\n".join(f"{k}:\n{v}" for k, v in errors.items()))
-    if not smoke:
+    if not smoke and (args.stages is None or "without-lod" in args.stages):
         if time.perf_counter() - T0 > args.budget_s:
             log("time budget spent: 1,000 trees without LOD skipped")
         else:

@@ -43,7 +43,7 @@ import json
 import platform
 import statistics
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +91,11 @@ class BenchConfig:
     #: the pipeline's depth-first pass (PipelineSettings.depth_prepass): off draws the geometry once
     #: less, at the price of shading hidden fragments (a trade a geometry-bound GPU may prefer)
     depth_prepass: bool = True
+    #: levels of detail: how many levels coarser the shadow pass draws (``LodSettings.shadow_offset``)
+    shadow_lod_offset: int = 1
+    #: levels of detail: the far level's impostors (False: the coarsest geometric level stays to the
+    #: horizon, ``LodSettings.impostor = None``)
+    impostors: bool = True
 
 
 @dataclass
@@ -264,7 +269,9 @@ def bench_render_options(cfg: BenchConfig, params) -> RenderOptions:
     if cfg.lod and lod_available():
         from realtime.lod import LodSettings
 
-        extra["lod"] = LodSettings().scaled(cfg.lod_scale)
+        base = LodSettings()
+        extra["lod"] = replace(base, shadow_offset=int(cfg.shadow_lod_offset),
+                               impostor=base.impostor if cfg.impostors else None).validate().scaled(cfg.lod_scale)
     return RenderOptions(supersample=1, shading=cfg.shading, params=params, shadows=ShadowSettings(size=cfg.shadow_size,
                                                                                           cascades=cfg.cascades),
                          animation=animation, animation_mode=cfg.animation_mode,

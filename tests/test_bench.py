@@ -86,3 +86,20 @@ def test_bench_and_view_cli_check_lod_scale(tmp_path):
         lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
         assert res.returncode == 2 and len(lines) == 1 and needle in lines[0], res.stderr
     assert not (tmp_path / "b.json").exists()
+
+
+def test_bench_lod_knobs_reach_the_renderer_options():
+    """BenchConfig's shadow level offset, impostor switch and LOD scale become the renderer's
+    LodSettings; a bad offset is the LodSettings' own one-line error."""
+    from realtime.bench import BenchConfig, bench_render_options
+    from realtime.lod import LodSettings
+    from scenes.errors import CanopyError
+
+    base = LodSettings()
+    lod = bench_render_options(BenchConfig("t", "x", lod=True, lod_scale=2.0, shadow_lod_offset=2, impostors=False),
+                               None).lod
+    assert lod.shadow_offset == 2 and lod.impostor is None
+    assert lod.switch_px == tuple(2.0 * x for x in base.switch_px)
+    assert bench_render_options(BenchConfig("t", "x", lod=True), None).lod == base
+    with pytest.raises(CanopyError, match="shadow_offset"):
+        bench_render_options(replace(BenchConfig("t", "x", lod=True), shadow_lod_offset=9), None)

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from realtime.shadow import FOREST_CASCADES
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -31,6 +33,10 @@ def test_gpu_frame_targets_smoke(tmp_path):
     assert sweep[1]["gpu_ms"]["depth"] < 0.2 * sweep[1]["gpu_ms"]["color"]   # no depth-first geometry drawn
     assert sweep[0]["lod_scale"] == 2.0 and sweep[1]["depth_prepass"] is False
     assert len(data["animation_modes"]["results"]) == 8 and len(data["feedback"]["variants"]) == 7
+    diagnose = data["diagnose"]["results"]   # the shadow trades and the forest without impostors
+    assert [(r["cascades"], r["shadow_size"], r["shadow_lod_offset"], r["impostors"]) for r in diagnose] == \
+        [(2, 1024, 2, True), (FOREST_CASCADES, 1024, 1, False)]
+    assert all(r["throughput_ms"] > 0 and r["gpu_ms"] for r in diagnose)
     summary = (out / "summary.txt").read_text()
     assert "== targets ==" in summary and "== verdicts ==" in summary and "NOT MET" in summary
     assert "cumulative" in (out / "profile-1-tree.txt").read_text()
