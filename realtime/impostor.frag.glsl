@@ -22,9 +22,6 @@ uniform vec3 u_camera_forward;
 out float frag_depth;
 #elif defined(SHADOW_PASS)
 out vec2 frag_moments;
-// the card is rasterised in front of every depth written here (impostor.vert.glsl): conservative
-// depth (GLSL 4.20) keeps the early depth test
-layout(depth_greater) out float gl_FragDepth;
 #else
 #include "leaf_lambert.glsl"
 #include "shadow.glsl"

@@ -13,7 +13,6 @@ uniform int u_imp_frames;       // views per side of the octahedral grid
 uniform int u_imp_ortho;
 uniform vec3 u_imp_view_dir;    // world, unit, towards the viewer (u_imp_ortho = 1)
 uniform vec3 u_imp_eye;         // world (u_imp_ortho = 0)
-uniform int u_imp_sun_side;     // 1: the shadow pass's card on the sphere's sun-facing side (below)
 
 // the card reaches this many radii out (perspective makes a near sphere look wider): CARD_MARGIN
 const float IMP_CARD_MARGIN = 1.05;
@@ -99,14 +98,6 @@ void main()
     p += sway(p, v);
 #endif
     vec4 world = in_model * vec4(p, 1.0);
-    // the shadow pass rasterises the card on the bounding sphere's sun-facing side: the orthographic
-    // projection puts it on the same texels, and every surface depth the fragment shader writes then
-    // lies behind the card's (impostor.frag.glsl's depth_greater), so the early depth test can cull
-    // the hidden card fragments despite their written depth (the pass clamps depth: the pushed card
-    // may poke out of the light's near plane)
-    vec3 raster = world.xyz;
-    if (u_imp_ortho != 0 && u_imp_sun_side != 0)
-        raster += u_imp_view_dir * (IMP_CARD_MARGIN * u_imp_radius * sqrt(s2));
 
     float last = float(u_imp_frames - 1);
     vec2 g = oct_encode(v) * last;
@@ -128,5 +119,5 @@ void main()
     v_radius_world = u_imp_radius * scale;
     v_object_to_world = M / scale;
     v_lod_dither = in_lod_dither;
-    gl_Position = u_view_proj * vec4(raster, 1.0);
+    gl_Position = u_view_proj * world;
 }

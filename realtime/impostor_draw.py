@@ -24,8 +24,6 @@ _HERE = Path(__file__).parent
 #: texture units of the four impostor maps (the renderer's other maps use 0-19)
 IMPOSTOR_UNITS = {"u_imp_albedo": 20, "u_imp_normal": 21, "u_imp_translucency": 22, "u_imp_ao": 23}
 _MAPS = ("albedo", "normal", "translucency", "ao")
-#: GL_DEPTH_CLAMP (OpenGL 3.2 core), which moderngl has no flag for
-_GL_DEPTH_CLAMP = 0x864F
 
 
 def card_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -66,12 +64,6 @@ class ImpostorDraws:
         self.ctx = ctx
         self.atlases = atlases
         self.animations = animations
-        #: the shadow pass rasterises each card on its bounding sphere's sun-facing side (same texels
-        #: under the light's orthographic projection, depth clamped), in front of every depth its
-        #: fragments write, which lets the early depth test cull hidden card fragments
-        #: (``layout(depth_greater)``); False draws it through the sphere's centre as the other passes
-        #: do. The shadow map is the same either way.
-        self.sun_side_cards = True
         defines = {"ANIMATE": 1} if animations else {}
         vert = load_glsl(_HERE / "impostor.vert.glsl", **defines)
         colour = {"UNSHADED": 1} if unshaded else {}
@@ -127,28 +119,16 @@ class ImpostorDraws:
         ``(asset index, instance buffer, dither buffer or None, instance count)``. The cards face
         ``eye`` (world) or, with ``view_dir`` (world, unit, towards the viewer: the sun), that
         direction; ``uniforms``: the pass's others (lighting, the depth pass's camera axis)."""
-        w = self.writers[name]
+        import moderngl
+
+        prog, w = self.programs[name], self.writers[name]
         w.write("u_view_proj", view_proj)
         if view_dir is not None:
-            w.update({"u_imp_ortho": 1, "u_imp_view_dir": tuple(float(x) for x in view_dir),
-                      "u_imp_sun_side": int(bool(self.sun_side_cards))})
+            w.update({"u_imp_ortho": 1, "u_imp_view_dir": tuple(float(x) for x in view_dir)})
         else:
             w.update({"u_imp_ortho": 0, "u_imp_eye": tuple(float(x) for x in eye)})
         if uniforms:
             w.update(uniforms)
-        ortho = view_dir is not None and self.sun_side_cards
-        if ortho:   # the shadow pass's cards sit on their spheres' sun side (impostor.vert.glsl)
-            self.ctx.enable_direct(_GL_DEPTH_CLAMP)
-        try:
-            self._draw_assets(name, draws, time=time)
-        finally:
-            if ortho:
-                self.ctx.disable_direct(_GL_DEPTH_CLAMP)
-
-    def _draw_assets(self, name: str, draws, *, time: float) -> None:
-        import moderngl
-
-        prog, w = self.programs[name], self.writers[name]
         for a_index, instances, dither, count in draws:
             if count <= 0 or a_index not in self.atlases:
                 continue

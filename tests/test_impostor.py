@@ -285,25 +285,3 @@ def test_swaying_impostors_draw_every_instance():
     cov_static, cov_animated = static[..., 3].mean(), animated[..., 3].mean()
     assert cov_static > 0.05
     assert abs(cov_animated - cov_static) < 0.02 * cov_static, (cov_static, cov_animated)
-
-
-def test_sun_side_shadow_cards_cast_the_same_shadow_map():
-    """The shadow pass rasterises the cards on their spheres' sun side (for the early depth test,
-    ``ImpostorDraws.sun_side_cards``); the map, and so the frame, equals the one of cards through the
-    centres, and the cards do cast (the frame differs from the grove drawn without impostors)."""
-    from realtime.forward import RenderOptions
-    from realtime.pipeline import Pipeline
-
-    sc = _grove(96)
-    cam = sc.camera("far")
-    frames = {}
-    for key, kw in (("sun side", {"lod": ALL_IMPOSTOR}), ("centre", {"lod": ALL_IMPOSTOR}), ("none", {})):
-        p = Pipeline(sc, width=96, height=96, render_options=RenderOptions(supersample=1, ao=False, **kw))
-        try:
-            if p.renderer.impostors is not None:
-                p.renderer.impostors.sun_side_cards = key == "sun side"
-            frames[key] = p.render(cam).hdr()
-        finally:
-            p.release()
-    np.testing.assert_array_equal(frames["sun side"], frames["centre"])
-    assert np.mean(np.any(frames["sun side"] != frames["none"], axis=-1)) > 0.05
