@@ -53,8 +53,8 @@ T0 = time.perf_counter()
 
 #: the issue's targets (throughput, ms): one tree also passes within 1.5 x of its floor
 TARGETS = {"thesis reference (1 tree)": 1.0, "100 trees": 8.0, "1,000 trees with LOD": 16.7}
-#: the stages after the targets, in the order they run (``--stages`` picks some)
-STAGES = ("profile-1-tree", "profile-1000-trees", "feedback", "animation-modes", "sweep", "diagnose", "without-lod")
+#: the stages, in the order they run (``--stages`` picks some)
+STAGES = ("targets", "profile-1-tree", "profile-1000-trees", "feedback", "animation-modes", "sweep", "diagnose", "without-lod")
 #: the GL strings and settings of the last bench report (targets.json carries them)
 _REPORT_META: dict = {}
 
@@ -229,11 +229,17 @@ def diagnose_configs(smoke: bool, animated: bool) -> list:
     if smoke:
         return [cfg("2 cascades, 1024, shadow +2", cascades=2, shadow_size=1024, shadow_lod_offset=2),
                 cfg("no impostors", impostors=False)]
+    shadow_trade = dict(cascades=2, shadow_size=1024, shadow_lod_offset=2)
     return [cfg("(base)"), cfg("2 cascades", cascades=2), cfg("shadow 1024", shadow_size=1024),
             cfg("shadow +2 levels", shadow_lod_offset=2), cfg("no impostors", impostors=False),
-            cfg("2 cascades, 1024, shadow +2", cascades=2, shadow_size=1024, shadow_lod_offset=2),
-            cfg("2 cascades, 1024, shadow +2", cascades=2, shadow_size=1024, shadow_lod_offset=2, lod_scale=2.0),
-            cfg("1 cascade, 1024, shadow +2", cascades=1, shadow_size=1024, shadow_lod_offset=2)]
+            cfg("2 cascades, 1024, shadow +2", **shadow_trade),
+            cfg("2 cascades, 1024, shadow +2", **shadow_trade, lod_scale=2.0),
+            cfg("1 cascade, 1024, shadow +2", **{**shadow_trade, "cascades": 1}),
+            # the second call's (the impostors cost more than they save on the H200: above)
+            cfg("no impostors, 2 cascades, 1024, shadow +2", **shadow_trade, impostors=False),
+            cfg("no impostors, 2 cascades, 1024, shadow +2", **shadow_trade, impostors=False, lod_scale=2.0),
+            cfg("no impostors, 2 cascades, 1024", cascades=2, shadow_size=1024, impostors=False),
+            cfg("no impostors, 1 cascade, 1024, shadow +2", **{**shadow_trade, "cascades": 1}, impostors=False)]
 
 
 def run_configs(out: Path, section: str, configs: list, *, tree: str, frames: int, warmup: int,
@@ -372,8 +378,11 @@ def main(argv=None) -> int:
     ap.add_argument("--budget-s", type=float, default=420.0, help="start no new stage after this many seconds")
     ap.add_argument("--frames", type=int, default=None, help="timed frames per way of timing (default 60; smoke 2)")
     ap.add_argument("--stages", default=None,
-                    help="comma-separated stages after the targets (default all): profile-1-tree, "
-                         "profile-1000-trees, feedback, animation-modes, sweep, diagnose, without-lod")
+                    help="comma-separated stages (default all): targets, profile-1-tree, profile-1000-trees, "
+                         "feedback, animation-modes, sweep, diagnose, without-lod")
+    ap.add_argument("--configs", default=None,
+                    help="comma-separated name parts: the sweep and diagnose stages run only the configurations "
+                         "whose name contains one of them")
     args = ap.parse_args(argv)
     if args.stages is not None:
         args.stages = {x.strip() for x in args.stages.split(",") if x.strip()}
@@ -396,8 +405,15 @@ def main(argv=None) -> int:
     env["lod_in_renderer"] = lod_available()
     record(out, "environment", env, f"GL: {env['gl_renderer']} | {env['gl_version']} | {env['gl_vendor']}; "
                                     f"animation {animated}, LOD in the renderer {env['lod_in_renderer']}")
-    results = run_targets(out, tree=tree, smoke=smoke, frames=frames, warmup=warmup, budget_s=args.budget_s,
-                          note=note, animated=animated)
+    results = []
+    if args.stages is None or "targets" in args.stages:
+        results = run_targets(out, tree=tree, smoke=smoke, frames=frames, warmup=warmup, budget_s=args.budget_s,
+                              note=note, animated=animated)
+    parts = [x.strip() for x in (args.configs or "").split(",") if x.strip()]
+
+    def picked(configs: list) -> list:
+        return [c for c in configs if not parts or any(p in c.name for p in parts)]
+
     stages = [("profile-1-tree", lambda: profile_render(out, "1-tree", tree=tree, trees=1,
                                                         size=(96, 64) if smoke else (1024, 768), lod=False,
                                                         renders=4 if smoke else 200, animated=animated)),
@@ -408,10 +424,11 @@ def main(argv=None) -> int:
               ("feedback", lambda: run_feedback(out, tree=tree, frames=4 if smoke else 60, warmup=1 if smoke else 10)),
               ("animation-modes", lambda: run_animation_modes(out, tree=tree, smoke=smoke, frames=2 if smoke else 40,
                                                               warmup=1 if smoke else 8, budget_s=args.budget_s)),
-              ("sweep", lambda: run_configs(out, "sweep", sweep_configs(smoke, animated), tree=tree,
+              ("sweep", lambda: run_configs(out, "sweep", picked(sweep_configs(smoke, animated)), tree=tree,
                                             frames=2 if smoke else max(2, frames // 3), warmup=1 if smoke else 5,
                                             budget_s=args.budget_s)),
-              ("diagnose", lambda: run_configs(out, "diagnose", diagnose_configs(smoke, animated), tree=tree,
+              ("diagnose", lambda: run_configs(out, "diagnose", picked(diagnose_configs(smoke, animated)),
+                                               tree=tree,
                                                frames=2 if smoke else max(2, frames // 3), warmup=1 if smoke else 5,
                                                budget_s=args.budget_s))]
     for name, stage in stages:
