@@ -204,7 +204,13 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
           params: Path = typer.Option(None, "--params", help="shading parameters TOML (realtime.params)"),
           lod_scale: float = typer.Option(1.0, "--lod-scale",
                                           help="configurations with levels of detail: every switch size times this "
-                                               "(above 1: coarser levels nearer; 1/16 to 16)")) -> None:
+                                               "(above 1: coarser levels nearer; 1/16 to 16)"),
+          lod_shadow_offset: int = typer.Option(1, "--lod-shadow-offset",
+                                                help="configurations with levels of detail: the shadow pass draws "
+                                                     "this many levels coarser"),
+          lod_impostors: bool = typer.Option(True, "--lod-impostors/--no-lod-impostors",
+                                             help="configurations with levels of detail: the far level's impostors "
+                                                  "(off: the coarsest mesh level to the horizon)")) -> None:
     """Throughput, latency and CPU time per configuration (GPU timer queries per pass with --timers;
     the floor with -e floor): the experiments of thesis section 6.4."""
     from rich.console import Console
@@ -221,10 +227,11 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
     warmup = check_int(warmup, name="--warmup", minimum=0, maximum=MAX_FRAMES)
     flush_every = check_int(flush_every, name="--flush-every", minimum=1, maximum=MAX_FRAMES)
     max_trees = check_int(max_trees, name="--max-trees", minimum=1, maximum=10_000)
-    from realtime.lod import LOD_SCALE_RANGE
+    from realtime.lod import LOD_SCALE_RANGE, check_lod_options
     from scenes.limits import check_float
 
     lod_scale = check_float(lod_scale, name="--lod-scale", minimum=LOD_SCALE_RANGE[0], maximum=LOD_SCALE_RANGE[1])
+    check_lod_options(shadow_offset=lod_shadow_offset, impostors=lod_impostors)
     chosen = list(experiment or ())
     unknown = sorted(set(chosen) - set(EXPERIMENTS) - {FLOOR})
     if unknown:
@@ -243,7 +250,8 @@ def bench(tree: str = typer.Option("tree-dense", help="the tree every configurat
                if c.trees <= max_trees]
     from dataclasses import replace as _replace
 
-    configs = [_replace(c, lod_scale=lod_scale) if c.lod else c for c in configs]
+    configs = [_replace(c, lod_scale=lod_scale, shadow_lod_offset=lod_shadow_offset, impostors=lod_impostors)
+               if c.lod else c for c in configs]
     if size:
         try:
             w, h = (int(x) for x in size.lower().split("x"))

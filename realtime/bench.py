@@ -43,7 +43,7 @@ import json
 import platform
 import statistics
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -269,9 +269,8 @@ def bench_render_options(cfg: BenchConfig, params) -> RenderOptions:
     if cfg.lod and lod_available():
         from realtime.lod import LodSettings
 
-        base = LodSettings()
-        extra["lod"] = replace(base, shadow_offset=int(cfg.shadow_lod_offset),
-                               impostor=base.impostor if cfg.impostors else None).validate().scaled(cfg.lod_scale)
+        extra["lod"] = LodSettings().adjusted(scale=cfg.lod_scale, shadow_offset=cfg.shadow_lod_offset,
+                                              impostors=cfg.impostors)
     return RenderOptions(supersample=1, shading=cfg.shading, params=params, shadows=ShadowSettings(size=cfg.shadow_size,
                                                                                           cascades=cfg.cascades),
                          animation=animation, animation_mode=cfg.animation_mode,

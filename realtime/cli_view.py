@@ -42,7 +42,12 @@ def view(scene: str = typer.Argument("tree-dense", help="scene name or path to a
          lod: bool = typer.Option(False, "--lod/--no-lod", help="levels of detail for the trees (realtime.lod)"),
          lod_scale: float = typer.Option(1.0, "--lod-scale",
                                          help="with --lod: every switch size times this (above 1: coarser levels "
-                                              "nearer, faster; 1/16 to 16)")) -> None:
+                                              "nearer, faster; 1/16 to 16)"),
+         lod_shadow_offset: int = typer.Option(1, "--lod-shadow-offset",
+                                               help="with --lod: the shadow pass draws this many levels coarser"),
+         lod_impostors: bool = typer.Option(True, "--lod-impostors/--no-lod-impostors",
+                                            help="with --lod: the far level's impostors (off: the coarsest mesh "
+                                                 "level to the horizon)")) -> None:
     """Open SCENE in a window: fly camera (WASD + mouse), GUI for every pass and parameter, frame times."""
     from realtime.shadow import parse_cascades
     from realtime.viewer.app import ViewerOptions, format_stats, run_viewer
@@ -57,7 +62,8 @@ def view(scene: str = typer.Argument("tree-dense", help="scene name or path to a
                                      screenshot=screenshot, path=path, record_to=record_to,
                                      shadow_size=shadow_size, shadow_cascades=cascades, ao=ao, vsync=vsync,
                                      params=params,
-                                     params_save_to=params_save_to, lod=lod, lod_scale=lod_scale))
+                                     params_save_to=params_save_to, lod=lod, lod_scale=lod_scale,
+                                     lod_shadow_offset=lod_shadow_offset, lod_impostors=lod_impostors))
     typer.echo(format_stats(stats))
 
 

@@ -77,10 +77,15 @@ def test_bench_cli_rejects_unknown_experiment(tmp_path):
 
 
 def test_bench_and_view_cli_check_lod_scale(tmp_path):
-    """``--lod-scale`` is checked before any work: a one-line error, exit 2, no report written."""
+    """``--lod-scale``, ``--lod-shadow-offset`` and ``--no-lod-impostors`` are checked before any work: a one-line error, exit 2, no report written."""
     for args, needle in ((["bench", "--lod-scale", "0", "--out", str(tmp_path / "b.json")], "--lod-scale"),
                          (["bench", "--lod-scale", "100", "--out", str(tmp_path / "b.json")], "at most 16"),
-                         (["view", "--lod-scale", "2", "--frames", "1"], "needs --lod")):
+                         (["view", "--lod-scale", "2", "--frames", "1"], "needs --lod"),
+                         (["bench", "--lod-shadow-offset", "5", "--out", str(tmp_path / "b.json")], "0..4"),
+                         (["bench", "--no-lod-impostors", "--lod-shadow-offset", "4", "--out", str(tmp_path / "b.json")],
+                          "0..3"),
+                         (["view", "--lod", "--lod-shadow-offset", "-1", "--frames", "1"], "--lod-shadow-offset"),
+                         (["view", "--no-lod-impostors", "--frames", "1"], "need --lod")):
         res = subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True,
                              timeout=120)
         lines = [ln for ln in res.stderr.splitlines() if ln.strip()]

@@ -73,6 +73,10 @@ class ViewerOptions:
     lod: bool = False
     #: with ``lod``: every switch size times this (LodSettings.scaled; above 1 coarser, faster)
     lod_scale: float = 1.0
+    #: with ``lod``: the shadow pass this many levels coarser (LodSettings.shadow_offset)
+    lod_shadow_offset: int = 1
+    #: with ``lod``: the far level's impostors (False: the coarsest geometric level to the horizon)
+    lod_impostors: bool = True
 
 
 class Viewer:
@@ -104,7 +108,9 @@ class Viewer:
         if options.lod:
             from realtime.lod import LodSettings
 
-            self.render_options.lod = LodSettings().scaled(float(options.lod_scale))
+            self.render_options.lod = LodSettings().adjusted(scale=float(options.lod_scale),
+                                                             shadow_offset=options.lod_shadow_offset,
+                                                             impostors=options.lod_impostors)
         self.textures = texture_set_for(scene.leaf_textures, scene.base_dir)
         self.pipeline = None
         self._pipeline_size = None
@@ -428,7 +434,7 @@ def create_window(options: ViewerOptions):
 def check_viewer_options(options: ViewerOptions) -> ViewerOptions:
     """The viewer's options checked before a window opens (so a bad size is not blamed on the display)."""
     from realtime.shadow import ShadowSettings
-    from realtime.lod import LOD_SCALE_RANGE
+    from realtime.lod import LOD_SCALE_RANGE, check_lod_options
     from scenes.limits import MAX_FRAMES, MAX_IMAGE_SIDE, check_float, check_int, check_output_file
 
     check_int(options.width, name="--width", minimum=1, maximum=MAX_IMAGE_SIDE, unit="pixels")
@@ -450,7 +456,11 @@ def check_viewer_options(options: ViewerOptions) -> ViewerOptions:
     check_float(options.lod_scale, name="--lod-scale", minimum=LOD_SCALE_RANGE[0], maximum=LOD_SCALE_RANGE[1])
     if options.lod_scale != 1.0 and not options.lod:
         raise CanopyError(f"--lod-scale {options.lod_scale:g} needs --lod (levels of detail are off)")
+    check_lod_options(shadow_offset=options.lod_shadow_offset, impostors=options.lod_impostors)
+    if (options.lod_shadow_offset != 1 or not options.lod_impostors) and not options.lod:
+        raise CanopyError("--lod-shadow-offset and --no-lod-impostors need --lod (levels of detail are off)")
     return options
+
 
 
 def run_viewer(options: ViewerOptions) -> dict:
