@@ -23,6 +23,9 @@ from pathlib import Path
 #: (name, BenchConfig changes) from the full-detail forest; "default LOD" is the 1,000-tree target's
 TRADES = (
     ("default LOD", dict(lod=True)),
+    ("LOD x2", dict(lod=True, lod_scale=2.0)),
+    ("LOD x2, no impostors, 2 cascades, 1024, shadow +2", dict(lod=True, lod_scale=2.0, impostors=False, cascades=2,
+                                                               shadow_size=1024, shadow_lod_offset=2)),
     ("LOD x4", dict(lod=True, lod_scale=4.0)),
     ("LOD x4, no impostors", dict(lod=True, lod_scale=4.0, impostors=False)),
     ("LOD x4, 2 cascades, 1024, shadow +2", dict(lod=True, lod_scale=4.0, cascades=2, shadow_size=1024,

@@ -371,6 +371,33 @@ def summary(out: Path, env: dict, results: list[dict]) -> None:
     print("\n".join(lines), flush=True)
 
 
+def prebake(*, smoke: bool) -> int:
+    """Build each target's pipeline once at 64x64: the bakes they need (AO, animation data, textures)
+    land in the asset cache, so that a device run can start from a carried copy of ``$CANOPY_CACHE_DIR/ao``."""
+    from realtime.bench import bench_camera, bench_render_options, bench_scene
+    from realtime.context import get_context
+    from realtime.pipeline import Pipeline, PipelineSettings
+
+    ctx = get_context()
+    for cfg in target_configs(smoke, animated=animation_works()[0]):
+        log(f"prebake: {cfg.name}")
+        if cfg.scene:
+            from scenes.catalogue import get_scene
+
+            scene = get_scene(cfg.scene)
+        else:
+            scene = bench_scene("tree-dense-ci" if smoke else "tree-dense", cfg.trees)
+        small = replace(cfg, width=64, height=64)
+        pipe = Pipeline(scene, width=64, height=64, settings=PipelineSettings(),
+                        render_options=bench_render_options(small, None), timers=False, ctx=ctx)
+        try:
+            pipe.render(bench_camera(scene, small))
+        finally:
+            pipe.release()
+    log("prebake: done")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path, help="directory for the JSON and text results")
@@ -383,7 +410,12 @@ def main(argv=None) -> int:
     ap.add_argument("--configs", default=None,
                     help="comma-separated name parts: the sweep and diagnose stages run only the configurations "
                          "whose name contains one of them")
+    ap.add_argument("--prebake", action="store_true",
+                    help="only build the targets' pipelines at 64x64 (their AO bakes into CANOPY_CACHE_DIR, to "
+                         "carry to the device as .cc/ao) and exit")
     args = ap.parse_args(argv)
+    if args.prebake:
+        return prebake(smoke=args.smoke)
     if args.stages is not None:
         args.stages = {x.strip() for x in args.stages.split(",") if x.strip()}
         unknown = args.stages - set(STAGES)
