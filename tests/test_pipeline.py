@@ -52,6 +52,28 @@ def test_linear_depth_from_prepass_and_from_depth_buffer_agree(tree):
     np.testing.assert_allclose(a[geometry], b[geometry], rtol=2e-3)  # 16-bit float target
 
 
+def test_the_depth_first_pass_holds_the_ground_for_the_post_passes(tree):
+    """With a ground, the depth-first pass's linear depth (which the shafts' sky mask and edge AA read)
+    covers the terrain as the depth-buffer path does: no ground pixel reads as sky, and the tone-mapped
+    frames agree (before the fix the ground was missing from that pass: sky to the shafts)."""
+    from realtime.pipeline.pipeline import SKY_DISTANCE_M
+
+    assert tree.ground is not None
+    out = []
+    for prepass in (True, False):
+        p = Pipeline(tree, width=SIZE, height=SIZE, textures=TEX, settings=PipelineSettings(depth_prepass=prepass))
+        try:
+            frame = p.render(tree.camera("near"))
+            out.append((frame.linear_depth() >= 0.999 * SKY_DISTANCE_M, frame.ldr().astype(np.int16)))
+        finally:
+            p.release()
+    (sky_a, ldr_a), (sky_b, ldr_b) = out
+    assert (~sky_b).mean() > 0.3                  # the ground and the tree cover much of the view
+    assert np.mean(sky_a != sky_b) < 1e-3
+    diff = np.abs(ldr_a - ldr_b)
+    assert diff.max() <= 2 and np.mean(np.any(diff > 0, axis=-1)) < 0.01
+
+
 def test_tonemap_matches_numpy(tree):
     settings = PipelineSettings(bloom=False, shafts=False, edge_aa=False, adaptation=False, key=0.18, white=3.0,
                                 saturation=0.8)

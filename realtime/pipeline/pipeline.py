@@ -301,6 +301,11 @@ class Pipeline:
                     w.set("u_alpha_test", int(is_leaf))
                     make_vao(self.p_depth).render(moderngl.TRIANGLES, instances=n)
                 r.draw_impostor_depth(cam, view_proj=vp_bytes, forward=forward)
+                if r.ground is not None:
+                    # the terrain too: the shafts' sky mask and edge AA read this pass's linear depth, where
+                    # a missing ground would read as sky (as the depth-buffer path below has it)
+                    w.set("u_alpha_test", 0)
+                    r.ground.vao(self.p_depth).render(moderngl.TRIANGLES, instances=1)
         with T("color"):
             self.fbo_hdr.use()
             ctx.viewport = (0, 0, *size)
