@@ -77,7 +77,8 @@ def test_bench_cli_rejects_unknown_experiment(tmp_path):
 
 
 def test_bench_and_view_cli_check_lod_scale(tmp_path):
-    """``--lod-scale``, ``--lod-shadow-offset`` and ``--no-lod-impostors`` are checked before any work: a one-line error, exit 2, no report written."""
+    """``--lod-scale``, ``--lod-shadow-offset`` and ``--no-lod-impostors`` are checked before any work:
+    a one-line error, exit 2, no report written."""
     for args, needle in ((["bench", "--lod-scale", "0", "--out", str(tmp_path / "b.json")], "--lod-scale"),
                          (["bench", "--lod-scale", "100", "--out", str(tmp_path / "b.json")], "at most 16"),
                          (["view", "--lod-scale", "2", "--frames", "1"], "needs --lod"),
