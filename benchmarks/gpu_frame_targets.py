@@ -54,7 +54,8 @@ T0 = time.perf_counter()
 #: the issue's targets (throughput, ms): one tree also passes within 1.5 x of its floor
 TARGETS = {"thesis reference (1 tree)": 1.0, "100 trees": 8.0, "1,000 trees with LOD": 16.7}
 #: the stages, in the order they run (``--stages`` picks some)
-STAGES = ("targets", "profile-1-tree", "profile-1000-trees", "feedback", "animation-modes", "sweep", "diagnose", "without-lod")
+STAGES = ("targets", "profile-1-tree", "profile-1000-trees", "feedback", "animation-modes", "sweep", "diagnose",
+          "without-lod")
 #: the GL strings and settings of the last bench report (targets.json carries them)
 _REPORT_META: dict = {}
 
