@@ -37,11 +37,10 @@ TRADES = (
 
 def render(cfg, *, frames: int):
     """The HDR frame (RGBA) after ``frames`` animated frames of configuration ``cfg``."""
-    from realtime.bench import bench_camera, bench_render_options
+    from realtime.bench import bench_camera, bench_render_options, config_scene
     from realtime.pipeline import Pipeline, PipelineSettings
-    from scenes.catalogue import get_scene
 
-    scene = get_scene(cfg.scene)
+    scene = config_scene(cfg, tree="tree-dense")
     pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(),
                     render_options=bench_render_options(cfg, None))
     try:

@@ -256,7 +256,7 @@ def run_configs(out: Path, section: str, configs: list, *, tree: str, frames: in
 
 def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[int, int], lod: bool, renders: int,
                    animated: bool, scene_name: str = "") -> None:
-    from realtime.bench import BenchConfig, bench_camera, bench_render_options, bench_scene
+    from realtime.bench import BenchConfig, bench_camera, bench_render_options, config_scene
     from realtime.context import get_context
     from realtime.pipeline import Pipeline, PipelineSettings
 
@@ -267,12 +267,7 @@ def profile_render(out: Path, name: str, *, tree: str, trees: int, size: tuple[i
                       camera="ground" if trees > 1 else "far", scene=scene_name,
                       cascades=FOREST_CASCADES if lod and trees > 1 else 1)
     ctx = get_context()
-    if scene_name:
-        from scenes.catalogue import get_scene
-
-        scene = get_scene(scene_name)
-    else:
-        scene = bench_scene(tree, trees)
+    scene = config_scene(cfg, tree=tree)
     log(f"profile: {name} ({trees} trees, {size[0]}x{size[1]}, {renders} renders)")
     pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=PipelineSettings(),
                     render_options=bench_render_options(cfg, None), timers=False, ctx=ctx)
@@ -375,19 +370,14 @@ def summary(out: Path, env: dict, results: list[dict]) -> None:
 def prebake(*, smoke: bool) -> int:
     """Build each target's pipeline once at 64x64: the bakes they need (AO, animation data, textures)
     land in the asset cache, so that a device run can start from a carried copy of ``$CANOPY_CACHE_DIR/ao``."""
-    from realtime.bench import bench_camera, bench_render_options, bench_scene
+    from realtime.bench import bench_camera, bench_render_options, config_scene
     from realtime.context import get_context
     from realtime.pipeline import Pipeline, PipelineSettings
 
     ctx = get_context()
     for cfg in target_configs(smoke, animated=animation_works()[0]):
         log(f"prebake: {cfg.name}")
-        if cfg.scene:
-            from scenes.catalogue import get_scene
-
-            scene = get_scene(cfg.scene)
-        else:
-            scene = bench_scene("tree-dense-ci" if smoke else "tree-dense", cfg.trees)
+        scene = config_scene(cfg, tree="tree-dense-ci" if smoke else "tree-dense")
         small = replace(cfg, width=64, height=64)
         pipe = Pipeline(scene, width=64, height=64, settings=PipelineSettings(),
                         render_options=bench_render_options(small, None), timers=False, ctx=ctx)

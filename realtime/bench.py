@@ -55,7 +55,7 @@ from scenes.errors import CanopyError
 from scenes.scene import Camera, Scene
 
 __all__ = ["BenchConfig", "BenchResult", "Timing", "EXPERIMENTS", "FLOOR", "bench_configs", "run_bench", "time_frames",
-           "write_bench", "THESIS_TABLE_6_1", "bench_scene", "bench_camera", "bench_render_options", "ground_camera",
+           "write_bench", "THESIS_TABLE_6_1", "bench_scene", "config_scene", "bench_camera", "bench_render_options", "ground_camera",
            "lod_available"]
 
 #: thesis Table 6.1 (GeForce 8800 GTX, 1024x768, one tree): frame times in ms
@@ -209,6 +209,16 @@ def bench_configs(*, experiments=EXPERIMENTS, tree_counts=(1, 4, 16, 100), resol
     return out
 
 
+def config_scene(cfg: BenchConfig, *, tree: str) -> Scene:
+    """The scene of a configuration: the catalogue's ``cfg.scene``, else ``tree`` alone or in a grove
+    of ``cfg.trees`` (:func:`bench_scene`)."""
+    if cfg.scene:
+        from scenes.catalogue import get_scene
+
+        return get_scene(cfg.scene)
+    return bench_scene(tree, cfg.trees)
+
+
 def bench_scene(tree: str, n_trees: int) -> Scene:
     """One tree, or a grove of ``n_trees`` (the smallest square grid holding them, first ``n_trees`` kept)."""
     from dataclasses import replace
@@ -336,22 +346,17 @@ def run_bench(*, tree: str = "tree-dense", configs: list[BenchConfig] | None = N
     info = gl_info()
     ctx = get_context()
     results: list[BenchResult] = []
-    scenes: dict[int, Scene] = {}
+    scenes: dict[int | str, Scene] = {}
     for k, cfg in enumerate(configs):
         if progress is not None:
             progress(k, len(configs), cfg)
         if scene_for is not None:
             scene = scene_for(cfg)
-        elif cfg.scene:
-            from scenes.catalogue import get_scene
-
-            if cfg.scene not in scenes:
-                scenes[cfg.scene] = get_scene(cfg.scene)
-            scene = scenes[cfg.scene]
         else:
-            if cfg.trees not in scenes:
-                scenes[cfg.trees] = bench_scene(tree, cfg.trees)
-            scene = scenes[cfg.trees]
+            key = cfg.scene or cfg.trees
+            if key not in scenes:
+                scenes[key] = config_scene(cfg, tree=tree)
+            scene = scenes[key]
         options = bench_render_options(cfg, params)
         settings = PipelineSettings(depth_prepass=cfg.depth_prepass)
         pipe = Pipeline(scene, width=cfg.width, height=cfg.height, settings=settings, render_options=options,

@@ -434,7 +434,7 @@ def create_window(options: ViewerOptions):
 def check_viewer_options(options: ViewerOptions) -> ViewerOptions:
     """The viewer's options checked before a window opens (so a bad size is not blamed on the display)."""
     from realtime.shadow import ShadowSettings
-    from realtime.lod import LOD_SCALE_RANGE, check_lod_options
+    from realtime.lod import LOD_SCALE_RANGE, LodSettings, check_lod_options
     from scenes.limits import MAX_FRAMES, MAX_IMAGE_SIDE, check_float, check_int, check_output_file
 
     check_int(options.width, name="--width", minimum=1, maximum=MAX_IMAGE_SIDE, unit="pixels")
@@ -457,7 +457,7 @@ def check_viewer_options(options: ViewerOptions) -> ViewerOptions:
     if options.lod_scale != 1.0 and not options.lod:
         raise CanopyError(f"--lod-scale {options.lod_scale:g} needs --lod (levels of detail are off)")
     check_lod_options(shadow_offset=options.lod_shadow_offset, impostors=options.lod_impostors)
-    if (options.lod_shadow_offset != 1 or not options.lod_impostors) and not options.lod:
+    if (options.lod_shadow_offset != LodSettings().shadow_offset or not options.lod_impostors) and not options.lod:
         raise CanopyError("--lod-shadow-offset and --no-lod-impostors need --lod (levels of detail are off)")
     return options
 
